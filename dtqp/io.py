@@ -1,0 +1,108 @@
+"""Problem files in the ``peer-case/v1`` JSON schema: :func:`load_problem`, :func:`to_dict`, :func:`save`.
+
+Matrices are nested row-major lists whose entries are numbers or numpy expressions in ``t`` (evaluated by
+the AST whitelist of :mod:`dtqp.timefunc`, never by ``eval`` of arbitrary code). Variables may be named
+(``"u"``, ``"xf"``, ``"1"``, ...) or given by DTQP type codes (``1`` → u, ..., ``0`` → "1"). Keys outside the
+schema's problem keys (``reference``, ``notes``, ...) are kept in ``LQProblem.metadata``.
+"""
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import ValidationError
+from .problem import LQProblem
+from .timefunc import TimeMatrix
+
+SCHEMA = "peer-case/v1"
+_PROBLEM_KEYS = {"t0", "tf", "dims", "dynamics", "objective", "bounds", "equality", "inequality"}
+
+
+def load_problem(source: str | Path | Mapping[str, Any]) -> LQProblem:
+    """Read a single-phase ``peer-case/v1`` problem from a JSON file path or an already parsed dict."""
+    if isinstance(source, Mapping):
+        data = dict(source)
+        where = "problem dict"
+    else:
+        path = Path(source)
+        if not path.is_file():
+            raise ValidationError(f"source must be an existing JSON file or a dict; got {str(path)!r}")
+        try:
+            data = json.loads(path.read_text())
+        except json.JSONDecodeError as exc:
+            raise ValidationError(f"source must be valid JSON; {path.name}: {exc}") from exc
+        where = path.name
+    if not isinstance(data, dict):
+        raise ValidationError(f"{where} must be a JSON object; got {type(data).__name__}")
+    schema = str(data.get("schema", SCHEMA))
+    if not schema.startswith(SCHEMA):
+        raise ValidationError(f"{where}: schema must be {SCHEMA!r}; got {schema!r}")
+    if "phases" in data:
+        raise ValidationError(f"{where}: multiphase problems ('phases' + 'linkage') are not supported by "
+                              "load_problem yet; got a file with 'phases'")
+    for key in ("t0", "tf"):
+        if key not in data:
+            raise ValidationError(f"{where} must have key {key!r}")
+    dims = data.get("dims", {})
+    unknown = set(dims) - {"nu", "nx", "np"}
+    if unknown:
+        raise ValidationError(f"{where}: dims may have keys nu, nx, np; got {sorted(unknown)}")
+    dynamics = data.get("dynamics", {})
+    unknown = set(dynamics) - {"A", "B", "G", "d"}
+    if unknown:
+        raise ValidationError(f"{where}: dynamics may have keys A, B, G, d; got {sorted(unknown)}")
+    objective = data.get("objective", {})
+    unknown = set(objective) - {"lagrange", "mayer"}
+    if unknown:
+        raise ValidationError(f"{where}: objective may have keys lagrange, mayer; got {sorted(unknown)}")
+    metadata = {k: v for k, v in data.items() if k not in _PROBLEM_KEYS}
+    return LQProblem(
+        t0=data["t0"], tf=data["tf"],
+        A=dynamics.get("A"), B=dynamics.get("B"), G=dynamics.get("G"), d=dynamics.get("d"),
+        n_states=dims.get("nx"), n_controls=dims.get("nu"), n_params=dims.get("np"),
+        lagrange=objective.get("lagrange", []), mayer=objective.get("mayer", []),
+        bounds=data.get("bounds", []), equality=data.get("equality", []),
+        inequality=data.get("inequality", []), name=str(data.get("name", "")), metadata=metadata)
+
+
+def _matrix(tm: TimeMatrix, name: str) -> list:
+    if tm.is_constant:
+        return np.asarray(tm.value, dtype=float).tolist()
+    if isinstance(tm.source, list):
+        return tm.source
+    raise ValidationError(f"{name} must be constant or given by expression strings to be written to a problem "
+                          "file; got a Python callable")
+
+
+def _bound_side(tm: TimeMatrix, name: str) -> list:
+    values = _matrix(tm, name)
+    return [None if isinstance(v[0], float) and not np.isfinite(v[0]) else v[0] for v in values]
+
+
+def to_dict(problem: LQProblem) -> dict[str, Any]:
+    """The ``peer-case/v1`` dict of a problem (its metadata keys included)."""
+    data: dict[str, Any] = {"schema": f"{SCHEMA} (see README.md)", "name": problem.name}
+    data.update({k: v for k, v in problem.metadata.items() if k not in ("schema", "name")})
+    data.update({"t0": problem.t0, "tf": problem.tf,
+                 "dims": {"nu": problem.n_controls, "nx": problem.n_states, "np": problem.n_params}})
+    data["dynamics"] = {name: _matrix(getattr(problem, name), name) for name in "ABGd"
+                        if not (getattr(problem, name).is_constant and not np.any(getattr(problem, name).value))}
+    data["objective"] = {
+        kind: [{"left": t.left, "right": t.right, "matrix": _matrix(t.matrix, f"{kind}[{i}].matrix")}
+               for i, t in enumerate(getattr(problem, kind))] for kind in ("lagrange", "mayer")}
+    data["bounds"] = [{"var": b.var, "lb": _bound_side(b.lb, f"bounds[{i}].lb"),
+                       "ub": _bound_side(b.ub, f"bounds[{i}].ub")} for i, b in enumerate(problem.bounds)]
+    for kind in ("equality", "inequality"):
+        data[kind] = [{"terms": [{"var": v, "coef": _matrix(c, f"{kind}[{i}].coef")} for v, c in con.terms],
+                       "b": [row[0] for row in _matrix(con.b, f"{kind}[{i}].b")]}
+                      for i, con in enumerate(getattr(problem, kind))]
+    return data
+
+
+def save(problem: LQProblem, path: str | Path) -> None:
+    """Write a problem as a ``peer-case/v1`` JSON file."""
+    Path(path).write_text(json.dumps(to_dict(problem), indent=1))

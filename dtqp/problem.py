@@ -1,0 +1,374 @@
+r"""Linear-quadratic dynamic optimization (LQDO) problems.
+
+An :class:`LQProblem` states
+
+.. math::
+
+    \min_{u(\cdot), x(\cdot), p}\; \sum_{\text{lagrange}} \int_{t_0}^{t_f} \ell(t)^\top M(t)\, r(t)\,dt
+        + \sum_{\text{mayer}} \ell^\top M r
+    \quad\text{s.t.}\quad \dot x = A(t) x + B(t) u + G(t) p + d(t),
+
+with simple bounds on ``u(t), x(t), p, x0, xf, u0, uf`` and linear equality / inequality constraints. The
+left and right factors ``ℓ, r`` of a term are any of the variables ``u, x, p, x0 (= x(t0)), xf (= x(tf)),
+u0, uf`` or the constant ``"1"`` (linear and constant terms). DTQP semantics: there is no implicit ½ and a
+cross term is counted once.
+
+A linear constraint ``Σ coef_vᵀ v (= or ≤) b`` is a *path constraint* (imposed at every mesh point) when a
+term is ``u`` or ``x`` or a coefficient depends on time; otherwise it is a single *boundary constraint*.
+Everything is validated here, once; transcription and backends trust these objects.
+"""
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .errors import ValidationError
+from .timefunc import TimeMatrix, as_time_matrix, zeros
+
+VARIABLES = ("u", "x", "p", "x0", "xf", "u0", "uf", "1")
+#: Variables that are functions of time.
+PATH_VARIABLES = ("u", "x")
+#: Factors allowed in Lagrange and Mayer terms.
+LAGRANGE_VARIABLES = ("u", "x", "p", "1")
+MAYER_VARIABLES = ("x0", "xf", "u0", "uf", "p", "1")
+#: DTQP numeric type codes for the variables.
+TYPE_CODES = {1: "u", 2: "x", 3: "p", 4: "x0", 5: "xf", 6: "u0", 7: "uf", 0: "1"}
+
+
+def _variable(name: Any, allowed: Sequence[str], argument: str) -> str:
+    if isinstance(name, (int, np.integer)) and int(name) in TYPE_CODES:
+        name = TYPE_CODES[int(name)]
+    if name not in allowed:
+        raise ValidationError(f"{argument} must be one of {list(allowed)}; got {name!r}")
+    return str(name)
+
+
+@dataclass(frozen=True)
+class Term:
+    """One objective term ``leftᵀ M right`` (integrated over time when it is a Lagrange term).
+
+    ``matrix`` has shape ``(dim(left), dim(right))``; it may depend on time in Lagrange terms.
+    """
+
+    left: str
+    right: str
+    matrix: TimeMatrix
+
+
+@dataclass(frozen=True)
+class Bound:
+    """Simple bounds ``lb ≤ var ≤ ub`` (column vectors; ``±inf`` where unbounded; time-varying for u, x)."""
+
+    var: str
+    lb: TimeMatrix
+    ub: TimeMatrix
+
+
+@dataclass(frozen=True)
+class LinearConstraint:
+    """``Σ_v C_v v (= or ≤) b`` with ``C_v`` of shape ``(m, dim(v))`` and ``b`` of shape ``(m, 1)``."""
+
+    terms: tuple[tuple[str, TimeMatrix], ...]
+    b: TimeMatrix
+    kind: str  # "eq" or "ineq"
+
+    @property
+    def n_rows(self) -> int:
+        return self.b.shape[0]
+
+    @property
+    def is_path(self) -> bool:
+        """Whether the constraint holds at every mesh point (it involves u, x or time-varying data)."""
+        return (any(v in PATH_VARIABLES or not c.is_constant for v, c in self.terms)
+                or not self.b.is_constant)
+
+
+@dataclass(frozen=True)
+class LQProblem:
+    """A linear-quadratic dynamic optimization problem (see the module docstring for the math).
+
+    Parameters
+    ----------
+    t0, tf : horizon [s] (or whatever unit ``t`` has); ``tf > t0``.
+    A, B, G, d : dynamics matrices of shapes ``(nx, nx)``, ``(nx, nu)``, ``(nx, np)``, ``(nx, 1)``; each a
+        number/array/nested list (entries may be expression strings in ``t``) or a vectorized callable of
+        ``t`` of shape ``(n,)`` returning ``(n, rows, cols)``. Missing ones are zero.
+    n_states, n_controls, n_params : dimensions; inferred from the matrices when omitted.
+    lagrange, mayer : objective terms: :class:`Term`, ``(left, right, matrix)`` tuples or
+        ``{"left", "right", "matrix"}`` dicts.
+    bounds : :class:`Bound`, ``(var, lb, ub)`` or ``{"var", "lb", "ub"}``; ``None`` entries are unbounded.
+    equality, inequality : :class:`LinearConstraint` or ``{"terms": [{"var", "coef"}], "b"}`` dicts (the
+        problem-file form); ``coef`` is a vector (one row) or an ``(m, dim)`` matrix.
+    name : label used in summaries.
+    """
+
+    t0: float
+    tf: float
+    A: Any = None
+    B: Any = None
+    G: Any = None
+    d: Any = None
+    n_states: int | None = None
+    n_controls: int | None = None
+    n_params: int | None = None
+    lagrange: Sequence[Any] = ()
+    mayer: Sequence[Any] = ()
+    bounds: Sequence[Any] = ()
+    equality: Sequence[Any] = ()
+    inequality: Sequence[Any] = ()
+    name: str = ""
+    metadata: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        for arg in ("t0", "tf"):
+            value = getattr(self, arg)
+            if not isinstance(value, (int, float, np.integer, np.floating)) or not np.isfinite(value):
+                raise ValidationError(f"{arg} must be a finite number; got {value!r}")
+            set_(self, arg, float(value))
+        if not self.tf > self.t0:
+            raise ValidationError(f"tf must be greater than t0; got t0={self.t0:g}, tf={self.tf:g}")
+        nx = self._dimension("n_states", [(self.A, 0), (self.A, 1), (self.B, 0), (self.G, 0), (self.d, 0)])
+        nu = self._dimension("n_controls", [(self.B, 1)])
+        n_p = self._dimension("n_params", [(self.G, 1)])
+        if nx == 0:
+            raise ValidationError("n_states must be at least 1; got 0 (give A, B, G or d, or n_states)")
+        set_(self, "n_states", nx)
+        set_(self, "n_controls", nu)
+        set_(self, "n_params", n_p)
+        for name, shape in (("A", (nx, nx)), ("B", (nx, nu)), ("G", (nx, n_p)), ("d", (nx, 1))):
+            value = getattr(self, name)
+            set_(self, name, zeros(shape) if value is None else
+                 as_time_matrix(value, name, shape, vector=(name == "d")))
+        set_(self, "lagrange", tuple(self._term(t, LAGRANGE_VARIABLES, f"lagrange[{i}]", True)
+                                     for i, t in enumerate(self.lagrange)))
+        set_(self, "mayer", tuple(self._term(t, MAYER_VARIABLES, f"mayer[{i}]", False)
+                                  for i, t in enumerate(self.mayer)))
+        set_(self, "bounds", tuple(self._bound(b, f"bounds[{i}]") for i, b in enumerate(self.bounds)))
+        set_(self, "equality", tuple(self._constraint(c, "eq", f"equality[{i}]")
+                                     for i, c in enumerate(self.equality)))
+        set_(self, "inequality", tuple(self._constraint(c, "ineq", f"inequality[{i}]")
+                                       for i, c in enumerate(self.inequality)))
+        set_(self, "metadata", dict(self.metadata))
+        self._check_finite()
+
+    # -- construction helpers -------------------------------------------------------------------------
+    def _dimension(self, name: str, sources: Iterable[tuple[Any, int]]) -> int:
+        given = getattr(self, name)
+        if given is not None:
+            if not isinstance(given, (int, np.integer)) or given < 0:
+                raise ValidationError(f"{name} must be a non-negative integer; got {given!r}")
+            return int(given)
+        for data, axis in sources:
+            if data is None or callable(data) and not isinstance(data, TimeMatrix):
+                continue
+            shape = data.shape if isinstance(data, TimeMatrix) else np.shape(np.array(data, dtype=object))
+            if len(shape) == 0:
+                shape = (1, 1)
+            elif len(shape) == 1:
+                shape = (shape[0], 1) if (name == "n_states" and data is self.d) else (1, shape[0])
+            return int(shape[axis])
+        if name == "n_states":
+            raise ValidationError("n_states must be given when A, B, G and d are all callables or missing")
+        return 0
+
+    def dim(self, var: str) -> int:
+        """Dimension of a variable name (``"1"`` has dimension 1)."""
+        return {"u": self.n_controls, "x": self.n_states, "p": self.n_params, "x0": self.n_states,
+                "xf": self.n_states, "u0": self.n_controls, "uf": self.n_controls, "1": 1}[var]
+
+    def _term(self, term: Any, allowed: Sequence[str], argument: str, lagrange: bool) -> Term:
+        if isinstance(term, Term):
+            left, right, matrix = term.left, term.right, term.matrix
+        elif isinstance(term, Mapping):
+            unknown = set(term) - {"left", "right", "matrix"}
+            if unknown:
+                raise ValidationError(f"{argument} may have keys left, right, matrix; got {sorted(unknown)}")
+            left, right, matrix = term.get("left"), term.get("right"), term.get("matrix")
+        elif isinstance(term, Sequence) and len(term) == 3:
+            left, right, matrix = term
+        else:
+            raise ValidationError(f"{argument} must be a Term, a (left, right, matrix) tuple or a dict; got {term!r}")
+        left = _variable(left, allowed, f"{argument}.left")
+        right = _variable(right, allowed, f"{argument}.right")
+        shape = (self.dim(left), self.dim(right))
+        if 0 in shape:
+            raise ValidationError(f"{argument} uses {left!r}/{right!r} but that variable has dimension 0")
+        tm = as_time_matrix(matrix, f"{argument}.matrix", shape)
+        if not lagrange and not tm.is_constant:
+            raise ValidationError(f"{argument}.matrix must be constant in a Mayer term; got a time function")
+        return Term(left, right, tm)
+
+    def _bound(self, bound: Any, argument: str) -> Bound:
+        if isinstance(bound, Bound):
+            var, lb, ub = bound.var, bound.lb, bound.ub
+        elif isinstance(bound, Mapping):
+            unknown = set(bound) - {"var", "lb", "ub"}
+            if unknown:
+                raise ValidationError(f"{argument} may have keys var, lb, ub; got {sorted(unknown)}")
+            var, lb, ub = bound.get("var"), bound.get("lb"), bound.get("ub")
+        elif isinstance(bound, Sequence) and len(bound) == 3:
+            var, lb, ub = bound
+        else:
+            raise ValidationError(f"{argument} must be a Bound, a (var, lb, ub) tuple or a dict; got {bound!r}")
+        var = _variable(var, VARIABLES[:-1], f"{argument}.var")
+        n = self.dim(var)
+        if n == 0:
+            raise ValidationError(f"{argument}.var is {var!r}, which has dimension 0 in this problem")
+        lb_tm = self._bound_side(lb, -np.inf, n, f"{argument}.lb")
+        ub_tm = self._bound_side(ub, np.inf, n, f"{argument}.ub")
+        if var not in PATH_VARIABLES and not (lb_tm.is_constant and ub_tm.is_constant):
+            raise ValidationError(f"{argument} on {var!r} must be constant; only u and x bounds may depend on t")
+        if lb_tm.is_constant and ub_tm.is_constant and np.any(lb_tm.value > ub_tm.value):
+            i = int(np.argmax(lb_tm.value[:, 0] > ub_tm.value[:, 0]))
+            raise ValidationError(f"{argument}.lb must not exceed ub; got lb[{i}]={lb_tm.value[i, 0]:g} > "
+                                  f"ub[{i}]={ub_tm.value[i, 0]:g}")
+        return Bound(var, lb_tm, ub_tm)
+
+    @staticmethod
+    def _bound_side(side: Any, default: float, n: int, argument: str) -> TimeMatrix:
+        if isinstance(side, TimeMatrix):
+            tm = side
+        elif side is None:
+            return as_time_matrix(np.full((n, 1), default), argument, (n, 1))
+        elif callable(side):
+            tm = as_time_matrix(side, argument, (n, 1), vector=True)
+        else:
+            entries = np.array(side, dtype=object).reshape(-1)
+            if entries.size == 1 and n > 1:
+                entries = np.repeat(entries, n)
+            if entries.size != n:
+                raise ValidationError(f"{argument} must have {n} entries; got {entries.size}")
+            entries = np.array([default if e is None else e for e in entries], dtype=object)
+            if any(isinstance(e, float) and np.isnan(e) for e in entries):
+                raise ValidationError(f"{argument} must not contain NaN (use None or ±inf for no bound)")
+            if not any(isinstance(e, str) for e in entries):
+                value = np.array(entries, dtype=float).reshape(n, 1)
+                value.setflags(write=False)
+                return TimeMatrix((n, 1), value, source=[None if not np.isfinite(v) else float(v)
+                                                         for v in value[:, 0]])
+            tm = as_time_matrix(entries.reshape(n, 1), argument, (n, 1))
+        if tm.shape != (n, 1):
+            raise ValidationError(f"{argument} must have {n} entries; got shape {tm.shape}")
+        return tm
+
+    def _constraint(self, con: Any, kind: str, argument: str) -> LinearConstraint:
+        if isinstance(con, LinearConstraint):
+            return LinearConstraint(con.terms, con.b, kind)
+        if not isinstance(con, Mapping) or "terms" not in con:
+            raise ValidationError(f"{argument} must be a LinearConstraint or a dict with 'terms' and 'b'; got {con!r}")
+        unknown = set(con) - {"terms", "b"}
+        if unknown:
+            raise ValidationError(f"{argument} may have keys terms, b; got {sorted(unknown)}")
+        terms_in = con["terms"]
+        if not terms_in:
+            raise ValidationError(f"{argument}.terms must not be empty")
+        rows = None
+        terms = []
+        for j, term in enumerate(terms_in):
+            where = f"{argument}.terms[{j}]"
+            if not isinstance(term, Mapping) or set(term) != {"var", "coef"}:
+                raise ValidationError(f"{where} must be a dict with keys var and coef; got {term!r}")
+            var = _variable(term["var"], VARIABLES[:-1], f"{where}.var")
+            n = self.dim(var)
+            coef = term["coef"]
+            arr = np.array(coef, dtype=object) if not callable(coef) else None
+            if arr is not None and arr.ndim <= 1:
+                coef = np.reshape(arr, (1, -1))
+            m = rows if rows is not None else (np.shape(coef)[0] if arr is not None else None)
+            if m is None:
+                raise ValidationError(f"{where}.coef given as a callable needs a matrix-valued first term")
+            tm = as_time_matrix(coef, f"{where}.coef", (m, n))
+            rows = m
+            terms.append((var, tm))
+        b = con.get("b", 0.0)
+        b_arr = np.array(b, dtype=object).reshape(-1) if not callable(b) else None
+        if b_arr is not None and b_arr.size == 1 and rows > 1:
+            b_arr = np.repeat(b_arr, rows)
+        b_tm = as_time_matrix(b if b_arr is None else b_arr.reshape(-1, 1), f"{argument}.b", (rows, 1),
+                              vector=True)
+        return LinearConstraint(tuple(terms), b_tm, kind)
+
+    def _check_finite(self) -> None:
+        t = np.linspace(self.t0, self.tf, 7)
+        for name in ("A", "B", "G", "d"):
+            getattr(self, name).nonfinite_check(t, name)
+        for i, term in enumerate(self.lagrange):
+            term.matrix.nonfinite_check(t, f"lagrange[{i}].matrix")
+
+    # -- conveniences ---------------------------------------------------------------------------------
+    @property
+    def is_time_invariant(self) -> bool:
+        """Whether ``A, B, G, d`` are all constant."""
+        return all(getattr(self, n).is_constant for n in ("A", "B", "G", "d"))
+
+    def replace(self, **changes: Any) -> LQProblem:
+        """A copy with some fields replaced (validated again)."""
+        fields = {name: getattr(self, name) for name in (
+            "t0", "tf", "A", "B", "G", "d", "n_states", "n_controls", "n_params", "lagrange", "mayer", "bounds",
+            "equality", "inequality", "name", "metadata")}
+        fields.update(changes)
+        return LQProblem(**fields)
+
+
+def output_objective(C: Any, D: Any = None, e: Any = None, W: Any = None, *, n_states: int,
+                     n_controls: int = 0) -> list[Term]:
+    r"""Lagrange terms of :math:`\int (C x + D u + e(t))^\top W (C x + D u + e(t))\,dt`.
+
+    Parameters
+    ----------
+    C : ``(ny, nx)`` output map of the states (constant or time function).
+    D : ``(ny, nu)`` feed-through of the controls; zero when omitted.
+    e : ``(ny, 1)`` known output offset, e.g. the disturbance part of an acceleration; zero when omitted.
+    W : ``(ny, ny)`` symmetric weight (constant); identity when omitted.
+    n_states, n_controls : problem dimensions.
+
+    Returns
+    -------
+    Terms ``x·CᵀWC·x``, ``u·DᵀWD·u``, ``2 x·CᵀWD·u``, ``2 eᵀWC·x``, ``2 eᵀWD·u`` and ``eᵀWe`` (zero ones
+    omitted), ready for ``LQProblem(lagrange=...)``.
+    """
+    C_tm = as_time_matrix(C, "C", None)
+    ny = C_tm.shape[0]
+    if C_tm.shape != (ny, n_states):
+        raise ValidationError(f"C must have shape (ny, {n_states}); got {C_tm.shape}")
+    D_tm = None if D is None or n_controls == 0 else as_time_matrix(D, "D", (ny, n_controls))
+    e_tm = None if e is None else as_time_matrix(e, "e", (ny, 1), vector=True)
+    W_val = np.eye(ny) if W is None else np.asarray(W, dtype=float)
+    if W_val.shape != (ny, ny):
+        raise ValidationError(f"W must have shape ({ny}, {ny}); got {W_val.shape}")
+    if not np.allclose(W_val, W_val.T, rtol=1e-12, atol=0):
+        raise ValidationError("W must be symmetric; got an asymmetric matrix")
+
+    def product(a: TimeMatrix, b: TimeMatrix, scale: float) -> TimeMatrix:
+        """``scale · aᵀ W b`` as a time matrix (constant when both factors are)."""
+        shape = (a.shape[1], b.shape[1])
+        if a.is_constant and b.is_constant:
+            return as_time_matrix(scale * a.value.T @ W_val @ b.value, "term", shape)
+        return TimeMatrix(shape, None, lambda t: scale * np.einsum("nri,rs,nsj->nij", a(t), W_val, b(t)))
+
+    terms = [Term("x", "x", product(C_tm, C_tm, 1.0))]
+    if D_tm is not None:
+        terms += [Term("u", "u", product(D_tm, D_tm, 1.0)), Term("x", "u", product(C_tm, D_tm, 2.0))]
+    if e_tm is not None:
+        terms += [Term("1", "x", product(e_tm, C_tm, 2.0)), Term("1", "1", product(e_tm, e_tm, 1.0))]
+        if D_tm is not None:
+            terms.append(Term("1", "u", product(e_tm, D_tm, 2.0)))
+    return terms
+
+
+def evaluate_objective(problem: LQProblem, t: NDArray[np.float64], X: NDArray, U: NDArray,
+                       P: NDArray) -> NDArray[np.float64]:
+    """Integrand of the Lagrange terms at the times ``t`` for given trajectories (for plots and checks).
+
+    Returns ``(n,)``; integrate it with any quadrature to compare with ``Solution.objective``.
+    """
+    values = {"u": U, "x": X, "p": np.broadcast_to(P, (t.size, problem.n_params)), "1": np.ones((t.size, 1))}
+    out = np.zeros(t.size)
+    for term in problem.lagrange:
+        out += np.einsum("ni,nij,nj->n", values[term.left], term.matrix(t), values[term.right])
+    return out

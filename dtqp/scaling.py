@@ -1,0 +1,148 @@
+r"""Variable, row and objective scaling of a QP (applied between transcription and the backend).
+
+The backend solves, for diagonal ``D`` (variables), ``E`` (constraint rows) and a scalar ``σ`` (objective),
+
+.. math::  z = D \tilde z + s,\quad \min \sigma(\tfrac12 \tilde z^\top D H D \tilde z + (D(Hs + f))^\top \tilde z)
+    \;\text{s.t.}\; E_{eq} A_{eq} D \tilde z = E_{eq}(b_{eq} - A_{eq}s),\; \dots
+
+and multipliers map back as ``y = E ỹ / σ``, ``μ = μ̃ / (σ D)``. ``D`` is the user's scale (per variable
+block, e.g. ``x=[1e-3, 1e-2]`` m) times an automatic Ruiz equilibration of the KKT matrix
+``[H Aᵀ; A 0]``, rounded to powers of two so that scaling adds no rounding error. Problems in physical units
+(stiffnesses of 1e8 N/m, displacements of 1e-6 m) then reach the same relative accuracy as unit-scaled ones.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+
+from .errors import ValidationError
+from .layout import Layout
+from .qp import QPData
+
+
+@dataclass(frozen=True)
+class Scaling:
+    """Scaling options.
+
+    Parameters
+    ----------
+    auto : equilibrate the KKT matrix automatically (on by default).
+    iterations : Ruiz iterations of the automatic equilibration.
+    u, x, p : typical magnitudes of each component of the controls, states and parameters (scalars or
+        vectors of length ``n_controls`` / ``n_states`` / ``n_params``); the variable is divided by them.
+    u_shift, x_shift, p_shift : values subtracted before scaling (e.g. a nominal operating point).
+    """
+
+    auto: bool = True
+    iterations: int = 10
+    u: Any = None
+    x: Any = None
+    p: Any = None
+    u_shift: Any = None
+    x_shift: Any = None
+    p_shift: Any = None
+
+    def variable_scale(self, layout: Layout) -> tuple[NDArray, NDArray]:
+        """User scale and shift for every entry of ``z``."""
+        scale, shift = np.ones(layout.n), np.zeros(layout.n)
+        blocks = {"u": [layout.u, layout.um], "x": [layout.x], "p": [layout.p[None, :]]}
+        for var, index_list in blocks.items():
+            n_comp = index_list[0].shape[-1]
+            for target, value, positive in ((scale, getattr(self, var), True),
+                                            (shift, getattr(self, f"{var}_shift"), False)):
+                if value is None:
+                    continue
+                vec = np.broadcast_to(np.asarray(value, dtype=float).reshape(-1), (n_comp,)) \
+                    if np.size(value) in (1, n_comp) else None
+                if vec is None:
+                    raise ValidationError(f"scaling.{var}{'' if positive else '_shift'} must be a scalar or have "
+                                          f"{n_comp} entries; got {np.size(value)}")
+                if positive and not np.all((vec > 0) & np.isfinite(vec)):
+                    raise ValidationError(f"scaling.{var} must be positive and finite; got {vec}")
+                for index in index_list:
+                    target[index] = vec
+        return scale, shift
+
+
+@dataclass
+class ScaledQP:
+    """A scaled QP and the factors that map its solution back."""
+
+    qp: QPData
+    d: NDArray
+    shift: NDArray
+    e_eq: NDArray
+    e_ineq: NDArray
+    sigma: float
+
+    def unscale(self, z: NDArray, y_eq: NDArray | None, y_ineq: NDArray | None, mu: NDArray | None
+                ) -> tuple[NDArray, NDArray | None, NDArray | None, NDArray | None]:
+        x = self.d * z + self.shift
+        y = None if y_eq is None else self.e_eq * y_eq / self.sigma
+        lam = None if y_ineq is None else self.e_ineq * y_ineq / self.sigma
+        m = None if mu is None else mu / (self.sigma * self.d)
+        return x, y, lam, m
+
+    def scale_point(self, z: NDArray) -> NDArray:
+        return (z - self.shift) / self.d
+
+
+def _pow2(v: NDArray) -> NDArray:
+    return np.exp2(np.round(np.log2(v)))
+
+
+def _col_absmax(M: sp.spmatrix) -> NDArray:
+    if M.shape[0] == 0 or M.nnz == 0:
+        return np.zeros(M.shape[1])
+    return np.asarray(abs(M).max(axis=0).todense()).ravel()
+
+
+def _row_absmax(M: sp.spmatrix) -> NDArray:
+    if M.shape[1] == 0 or M.nnz == 0 or M.shape[0] == 0:
+        return np.zeros(M.shape[0])
+    return np.asarray(abs(M).max(axis=1).todense()).ravel()
+
+
+def scale_qp(qp: QPData, scale: NDArray, shift: NDArray, auto: bool = True, iterations: int = 10) -> ScaledQP:
+    """Apply user scale/shift and (optionally) Ruiz equilibration to a QP."""
+    H, Aeq, Ain = qp.H, qp.Aeq, qp.Aineq
+    d = scale.copy()
+    e_eq, e_in = np.ones(Aeq.shape[0]), np.ones(Ain.shape[0])
+    if auto:
+        for _ in range(iterations):
+            Dm = sp.diags(d)
+            Hs = Dm @ H @ Dm
+            Es, Is = sp.diags(e_eq) @ Aeq @ Dm, sp.diags(e_in) @ Ain @ Dm
+            col = np.maximum(_col_absmax(Hs), np.maximum(_col_absmax(Es), _col_absmax(Is)))
+            # finite bounds act like identity rows of the constraint matrix
+            bounded = np.isfinite(qp.lb) | np.isfinite(qp.ub)
+            col = np.where(bounded, np.maximum(col, 1.0), col)
+            row_eq, row_in = _row_absmax(Es), _row_absmax(Is)
+            d_fac = np.where(col > 0, 1.0 / np.sqrt(np.where(col > 0, col, 1.0)), 1.0)
+            if np.max(np.abs(np.log2(d_fac)), initial=0) < 0.5 and \
+                    np.max(np.abs(np.log2(np.where(row_eq > 0, row_eq, 1.0))), initial=0) < 1.0:
+                break
+            d = d * _pow2(d_fac)
+            e_eq = e_eq * _pow2(np.where(row_eq > 0, 1.0 / np.sqrt(np.where(row_eq > 0, row_eq, 1.0)), 1.0))
+            e_in = e_in * _pow2(np.where(row_in > 0, 1.0 / np.sqrt(np.where(row_in > 0, row_in, 1.0)), 1.0))
+    Dm = sp.diags(d)
+    Hs = (Dm @ H @ Dm).tocsc()
+    fs = d * (H @ shift + qp.f)
+    c0 = qp.c0 + float(qp.f @ shift + 0.5 * shift @ (H @ shift)) if np.any(shift) else qp.c0
+    sigma = 1.0
+    if auto:
+        typical = max(float(np.mean(_col_absmax(Hs))) if Hs.nnz else 0.0, float(np.max(np.abs(fs), initial=0)))
+        sigma = float(_pow2(np.clip(1.0 / typical, 1e-6, 1e6))) if typical > 0 else 1.0
+    Aeq_s = (sp.diags(e_eq) @ Aeq @ Dm).tocsc()
+    Ain_s = (sp.diags(e_in) @ Ain @ Dm).tocsc()
+    scaled = QPData(
+        H=(sigma * Hs).tocsc(), f=sigma * fs, c0=sigma * c0,
+        Aeq=Aeq_s, beq=e_eq * (qp.beq - Aeq @ shift),
+        Aineq=Ain_s, bineq=e_in * (qp.bineq - Ain @ shift),
+        lb=(qp.lb - shift) / d, ub=(qp.ub - shift) / d,
+        eq_groups=qp.eq_groups, ineq_groups=qp.ineq_groups, infeasible=qp.infeasible)
+    return ScaledQP(scaled, d, shift, e_eq, e_in, sigma)

@@ -1,0 +1,177 @@
+"""The result of a solve: trajectories, multipliers, certificate, timings.
+
+A :class:`Solution` is a frozen dataclass; arrays are never squeezed (``X`` is ``(n_points, n_states)`` even
+for one state) and absent blocks are empty arrays, never ``None``. Costates are estimated from the defect
+multipliers: with the defect ``ζ_k = x_{k+1} − x_k − ∫ f`` and Lagrangian ``J + Σ ν_kᵀ ζ_k``, the
+continuous costate of ``H = L + λᵀ f`` is ``λ ≈ −ν`` on interval ``k`` (reported at interval midpoints).
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .backends.base import Status
+from .certificate import Certificate, Convexity
+from .errors import ValidationError
+
+
+@dataclass(frozen=True)
+class Multipliers:
+    """Lagrange multipliers in the convention of :mod:`dtqp.qp`, split by constraint group.
+
+    Attributes
+    ----------
+    defects : ``(n_points − 1, n_states)`` defect multipliers ``ν`` (costate estimate ``−ν``).
+    equality, inequality : ``{group name: multipliers}`` for ``"fixed"`` (variables with ``lb = ub``) and the
+        problem's ``equality[i]`` / ``inequality[i]`` constraints (path constraints ``(n_points, m)``).
+    bounds : ``(n,)`` bound multipliers ``μ`` on the decision vector (``> 0`` at active upper bounds).
+    y_eq, y_ineq : the full equality / inequality multiplier vectors.
+    """
+
+    defects: NDArray
+    equality: dict[str, NDArray]
+    inequality: dict[str, NDArray]
+    bounds: NDArray
+    y_eq: NDArray
+    y_ineq: NDArray
+
+    @property
+    def costates(self) -> NDArray:
+        return -self.defects
+
+
+@dataclass(frozen=True)
+class Solution:
+    """Result of :func:`dtqp.solve` (see the module docstring)."""
+
+    status: Status
+    objective: float
+    t: NDArray
+    X: NDArray
+    U: NDArray
+    P: NDArray
+    Um: NDArray
+    multipliers: Multipliers | None
+    certificate: Certificate | None
+    timings: dict[str, float]
+    backend: str
+    message: str = ""
+    method: dict[str, str] = field(default_factory=dict)
+    z: NDArray = field(default_factory=lambda: np.zeros(0))
+    info: Any = None
+
+    @property
+    def success(self) -> bool:
+        """Whether the backend reports an optimum (see ``certificate.certified`` for the global claim)."""
+        return self.status is Status.OPTIMAL
+
+    @property
+    def tm(self) -> NDArray:
+        return 0.5 * (self.t[1:] + self.t[:-1])
+
+    def interpolate(self, t: ArrayLike) -> tuple[NDArray, NDArray]:
+        """States and controls at times ``t`` by piecewise-linear interpolation of the node values."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        if np.any(t < self.t[0] - 1e-12) or np.any(t > self.t[-1] + 1e-12):
+            raise ValidationError(f"t must lie in [{self.t[0]:g}, {self.t[-1]:g}]; got [{t.min():g}, {t.max():g}]")
+        X = np.column_stack([np.interp(t, self.t, c) for c in self.X.T]) if self.X.size else np.zeros((t.size, 0))
+        U = np.column_stack([np.interp(t, self.t, c) for c in self.U.T]) if self.U.size else np.zeros((t.size, 0))
+        return X, U
+
+    def summary(self) -> str:
+        lines = [f"status: {self.status.value}  objective: {self.objective:.10g}  backend: {self.backend}",
+                 f"method: {self.method}  points: {self.t.size}",
+                 "timings: " + ", ".join(f"{k} {v * 1e3:.1f} ms" for k, v in self.timings.items())]
+        if self.certificate is not None:
+            lines.append("certificate: " + self.certificate.summary())
+        if self.message:
+            lines.append(f"message: {self.message}")
+        return "\n".join(lines)
+
+    # -- persistence -------------------------------------------------------------------------------
+    def save(self, path: str | Path) -> None:
+        """Write to ``.npz`` (arrays exact) or ``.json``; the native ``info`` is not saved."""
+        path = Path(path)
+        data = self._as_dict()
+        if path.suffix == ".json":
+            path.write_text(json.dumps(_jsonable(data), indent=1))
+        elif path.suffix == ".npz":
+            arrays = {k: v for k, v in data.items() if isinstance(v, np.ndarray)}
+            meta = {k: v for k, v in data.items() if not isinstance(v, np.ndarray)}
+            np.savez(path, __meta__=json.dumps(_jsonable(meta)), **arrays)
+        else:
+            raise ValidationError(f"path must end in .json or .npz; got {path.name!r}")
+
+    @classmethod
+    def load(cls, path: str | Path) -> Solution:
+        """Read a solution written by :meth:`save`."""
+        path = Path(path)
+        if path.suffix == ".json":
+            data = json.loads(path.read_text())
+        elif path.suffix == ".npz":
+            with np.load(path) as npz:
+                data = json.loads(str(npz["__meta__"]))
+                data.update({k: npz[k] for k in npz.files if k != "__meta__"})
+        else:
+            raise ValidationError(f"path must end in .json or .npz; got {path.name!r}")
+        return cls._from_dict(data)
+
+    def _as_dict(self) -> dict[str, Any]:
+        data: dict[str, Any] = {"status": self.status.value, "objective": self.objective, "t": self.t,
+                                "X": self.X, "U": self.U, "P": self.P, "Um": self.Um, "z": self.z,
+                                "timings": self.timings, "backend": self.backend, "message": self.message,
+                                "method": self.method}
+        if self.multipliers is not None:
+            m = self.multipliers
+            data.update({"mult_defects": m.defects, "mult_bounds": m.bounds, "mult_y_eq": m.y_eq,
+                         "mult_y_ineq": m.y_ineq})
+            data["mult_groups"] = {"equality": {k: np.asarray(v).tolist() for k, v in m.equality.items()},
+                                   "inequality": {k: np.asarray(v).tolist() for k, v in m.inequality.items()}}
+        if self.certificate is not None:
+            c = self.certificate
+            data["certificate"] = {"primal_residual": c.primal_residual, "dual_residual": c.dual_residual,
+                                   "gap": c.gap, "tolerance": c.tolerance, "certified": c.certified,
+                                   "convexity": {"convex": c.convexity.convex, "method": c.convexity.method,
+                                                 "min_eigenvalue": c.convexity.min_eigenvalue,
+                                                 "detail": c.convexity.detail}}
+        return data
+
+    @classmethod
+    def _from_dict(cls, data: dict[str, Any]) -> Solution:
+        arr = (lambda key, ndim: np.asarray(data[key], dtype=float).reshape(
+            (-1,) if ndim == 1 else np.shape(data[key]) if np.ndim(data[key]) == 2 else (0, 0)))
+        mult = None
+        if "mult_defects" in data:
+            groups = data["mult_groups"]
+            mult = Multipliers(np.atleast_2d(np.asarray(data["mult_defects"], dtype=float)),
+                               {k: np.asarray(v) for k, v in groups["equality"].items()},
+                               {k: np.asarray(v) for k, v in groups["inequality"].items()},
+                               np.asarray(data["mult_bounds"], dtype=float),
+                               np.asarray(data["mult_y_eq"], dtype=float), np.asarray(data["mult_y_ineq"], dtype=float))
+        cert = None
+        if "certificate" in data:
+            c = data["certificate"]
+            cert = Certificate(c["primal_residual"], c["dual_residual"], c["gap"], c["tolerance"],
+                               Convexity(**c["convexity"]), c["certified"])
+        return cls(Status(data["status"]), float(data["objective"]), arr("t", 1), arr("X", 2), arr("U", 2),
+                   arr("P", 1), arr("Um", 2), mult, cert, dict(data["timings"]), data["backend"],
+                   data.get("message", ""), dict(data.get("method", {})), arr("z", 1))
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, (np.floating, np.integer, np.bool_)):
+        return value.item()
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    return value

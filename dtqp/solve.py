@@ -1,0 +1,174 @@
+"""``dtqp.solve``: problem → transcription → scaling → backend → certified :class:`~dtqp.solution.Solution`.
+
+The default backend is chosen by problem class from measurements on the benchmark in ``benchmarks/``:
+the direct sparse KKT solve for equality-constrained problems, PIQP (when installed) else Clarabel when
+there are inequalities or bounds. Every solve is checked for convexity first (a problem whose Hessian is not
+PSD on the feasible subspace raises :class:`~dtqp.errors.NonConvexError`) and certified afterwards on the
+unscaled QP.
+"""
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .backends import available_backends, get_backend
+from .backends.base import BackendResult, SolverOptions, Status, WarmStart
+from .certificate import Convexity, certify, check_convexity
+from .defects import DefectMethod
+from .errors import NonConvexError, ValidationError
+from .problem import LQProblem
+from .quadrature import Quadrature
+from .scaling import Scaling, scale_qp
+from .solution import Multipliers, Solution
+from .transcription import Transcription
+
+logger = logging.getLogger("dtqp")
+logger.addHandler(logging.NullHandler())
+
+#: Certificate tolerance on relative residuals and gap.
+CERTIFICATE_TOL = 1e-6
+
+
+def default_solver(transcription: Transcription) -> str:
+    """The backend :func:`solve` uses when none is named (see the module docstring)."""
+    if not transcription.qp.has_inequalities:
+        return "kkt"
+    return "piqp" if "piqp" in available_backends() else "clarabel"
+
+
+def _options(options: SolverOptions | Mapping[str, Any] | None) -> SolverOptions:
+    if options is None:
+        return SolverOptions()
+    if isinstance(options, SolverOptions):
+        return options
+    if not isinstance(options, Mapping):
+        raise ValidationError(f"options must be a SolverOptions or a dict; got {type(options).__name__}")
+    known = set(SolverOptions.__dataclass_fields__)
+    unknown = set(options) - known
+    if unknown:
+        raise ValidationError(f"options may have keys {sorted(known)} (backend-specific ones go in "
+                              f"options['native']); got unknown {sorted(unknown)}")
+    return SolverOptions(**options)
+
+
+def solve(problem: LQProblem | Transcription, nt: int | None = 100, defects: str | DefectMethod = "TR",
+          quadrature: str | Quadrature | None = None, mesh: str | ArrayLike = "ED", *, solver: str | None = None,
+          options: SolverOptions | Mapping[str, Any] | None = None, scaling: Scaling | bool | None = None,
+          warm_start: Solution | None = None, ordering: str = "blocked", convexity_check: bool = True,
+          verbose: int = 0) -> Solution:
+    """Transcribe and solve an LQDO problem.
+
+    Parameters
+    ----------
+    problem : an :class:`~dtqp.problem.LQProblem`, or a :class:`~dtqp.transcription.Transcription` to
+        (re-)solve (then ``nt, defects, quadrature, mesh, ordering`` are taken from it and backend objects are
+        reused between calls: OSQP and KKT keep their factorization structure).
+    nt, defects, quadrature, mesh, ordering : see :class:`~dtqp.transcription.Transcription`.
+    solver : backend name (``dtqp.backends.backend_names()``); default from :func:`default_solver`.
+    options : :class:`~dtqp.backends.base.SolverOptions` or a dict of its fields.
+    scaling : :class:`~dtqp.scaling.Scaling`; ``True``/``None`` automatic, ``False`` none.
+    warm_start : a previous solution of the same structure.
+    convexity_check : check the Hessian on the feasible subspace before solving (needed for a certificate).
+    verbose : 0 silent, 1 one summary line, 3 also the backend's log.
+
+    Returns
+    -------
+    Solution
+        Whose ``status`` says whether it is optimal and ``certificate.certified`` whether it is a certified
+        global optimum. Infeasible, unbounded or failed solves are statuses, not exceptions.
+    """
+    start = time.perf_counter()
+    tr = problem if isinstance(problem, Transcription) else Transcription(problem, nt, defects, quadrature, mesh,
+                                                                         ordering)
+    opts = _options(options)
+    if verbose >= 3 and not opts.verbose:
+        opts = SolverOptions(opts.tol, opts.max_iter, opts.time_limit, True, dict(opts.native))
+    if scaling is None or scaling is True:
+        scaling = Scaling()
+    elif scaling is False:
+        scaling = Scaling(auto=False)
+    elif not isinstance(scaling, Scaling):
+        raise ValidationError(f"scaling must be a Scaling, True, False or None; got {type(scaling).__name__}")
+    qp = tr.qp
+    name = solver or default_solver(tr)
+    backend = tr.backend(name)
+    if not backend.supports_inequalities and qp.has_inequalities:
+        raise ValidationError(f"solver {name!r} handles equality-constrained problems only, and this problem has "
+                              f"bounds or inequality constraints; use one of {available_backends()} instead")
+    timings = {"transcribe": tr.transcribe_time}
+    t0 = time.perf_counter()
+    convexity = check_convexity(tr) if convexity_check else Convexity(None, "not checked", float("nan"))
+    if convexity.convex is False:
+        raise NonConvexError(
+            f"the transcribed Hessian must be positive semidefinite on the feasible subspace; got least "
+            f"eigenvalue {convexity.min_eigenvalue:.3e} ({convexity.method}). A QP solver cannot certify such a "
+            "problem: solve it as a nonlinear program (e.g. scipy.optimize.minimize(method='trust-constr'))")
+    timings["convexity"] = time.perf_counter() - t0
+    if qp.infeasible:
+        return _failed(tr, Status.INFEASIBLE, "; ".join(qp.infeasible), name, timings, start)
+    t0 = time.perf_counter()
+    user_scale, user_shift = scaling.variable_scale(tr.layout)
+    scaled = scale_qp(qp, user_scale, user_shift, scaling.auto, scaling.iterations)
+    warm = None
+    if warm_start is not None:
+        if warm_start.z.size != qp.n:
+            raise ValidationError(f"warm_start must come from a problem with {qp.n} decision variables; got "
+                                  f"{warm_start.z.size}")
+        warm = WarmStart(scaled.scale_point(warm_start.z))
+    timings["setup"] = time.perf_counter() - t0
+    result: BackendResult = backend.solve(scaled.qp, opts, warm)
+    timings["solve"] = result.solve_time
+    if result.z is None or not np.all(np.isfinite(result.z)):
+        status = result.status if result.status is not Status.OPTIMAL else Status.NUMERICAL_ERROR
+        return _failed(tr, status, result.message or "the backend returned no finite point", name, timings,
+                       start, result.info)
+    t0 = time.perf_counter()
+    z, y_eq, y_in, mu = scaled.unscale(result.z, _or_zeros(result.y_eq, qp.Aeq.shape[0]),
+                                       _or_zeros(result.y_ineq, qp.Aineq.shape[0]), _or_zeros(result.mu, qp.n))
+    certificate = certify(qp, z, y_eq, y_in, mu, convexity, CERTIFICATE_TOL)
+    timings["certify"] = time.perf_counter() - t0
+    timings["total"] = time.perf_counter() - start
+    U, X, P, Um = tr.layout.unpack(z)
+    multipliers = _split_multipliers(tr, y_eq, y_in, mu)
+    sol = Solution(result.status, qp.objective(z), tr.t.copy(), X, U, P, Um, multipliers, certificate, timings,
+                   name, result.message, _method(tr), z, result.info)
+    if result.status is Status.OPTIMAL and not certificate.certified:
+        logger.warning("dtqp: %s reports optimal but the certificate fails: %s", name, certificate.summary())
+    if verbose >= 1:
+        print(f"dtqp: {sol.status.value}, objective {sol.objective:.10g}, {name}, "
+              f"{timings['total'] * 1e3:.1f} ms, certified: {certificate.certified}")
+    return sol
+
+
+def _or_zeros(v: np.ndarray | None, n: int) -> np.ndarray:
+    return np.zeros(n) if v is None else np.asarray(v, dtype=float)
+
+
+def _method(tr: Transcription) -> dict[str, str]:
+    return {"defects": tr.method.name, "quadrature": tr.quadrature.name, "ordering": tr.layout.ordering}
+
+
+def _split_multipliers(tr: Transcription, y_eq: np.ndarray, y_in: np.ndarray, mu: np.ndarray) -> Multipliers:
+    qp, prob = tr.qp, tr.problem
+    equality = {"fixed": y_eq[qp.eq_groups["fixed"]]}
+    for i, con in enumerate(prob.equality):
+        equality[f"equality[{i}]"] = y_eq[qp.eq_groups[f"equality[{i}]"]].reshape(-1, con.n_rows)
+    inequality = {f"inequality[{i}]": y_in[qp.ineq_groups[f"inequality[{i}]"]].reshape(-1, con.n_rows)
+                  for i, con in enumerate(prob.inequality)}
+    defects = y_eq[qp.eq_groups["defects"]].reshape(-1, prob.n_states)
+    return Multipliers(defects, equality, inequality, mu, y_eq, y_in)
+
+
+def _failed(tr: Transcription, status: Status, message: str, backend: str, timings: dict[str, float],
+            start: float, info: Any = None) -> Solution:
+    timings["total"] = time.perf_counter() - start
+    nan = np.full
+    lay = tr.layout
+    return Solution(status, float("nan"), tr.t.copy(), nan(lay.x.shape, np.nan), nan(lay.u.shape, np.nan),
+                    nan(lay.p.shape, np.nan), nan(lay.um.shape, np.nan), None, None, timings, backend, message,
+                    _method(tr), nan(lay.n, np.nan), info)

@@ -1,0 +1,315 @@
+r"""Transcription of an :class:`~dtqp.problem.LQProblem` into one sparse :class:`~dtqp.qp.QPData`.
+
+Steps (all vectorized over mesh points):
+
+1. mesh ``t`` (:mod:`dtqp.mesh`) and the problem matrices sampled on it (:class:`~dtqp.defects.Discretization`);
+2. the variable layout ``z ↔ (U, Um, X, P)`` (:mod:`dtqp.layout`);
+3. every variable at the quadrature samples (nodes, and midpoints for CQHS) as a stacked affine map of ``z``;
+   each objective term ``ℓᵀ M r`` becomes ``Σ_s w_s ℓ_sᵀ M(t_s) r_s`` — a COO block per term (:mod:`dtqp.affine`);
+4. the defects of the chosen method (:mod:`dtqp.defects`), linear path and boundary constraints, and bounds
+   (several bounds on one variable intersect; variables with ``lb = ub`` become equality rows).
+
+The Hessian is assembled symmetric once (``H = K + Kᵀ`` for the DTQP form ``zᵀ K z``) and the constant offset
+is kept, so ``QPData.objective`` is the true cost. :class:`Transcription` keeps the COO structure, so
+:meth:`Transcription.update` with a problem of the same structure only recomputes values and scatters them
+into the existing CSC pattern (no new sparsity pattern).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import ArrayLike, NDArray
+
+from .affine import StackedAffine, quadratic_coo
+from .backends import Backend, get_backend
+from .defects import DefectMethod, Discretization, defect_method
+from .errors import ValidationError
+from .layout import Layout
+from .mesh import make_mesh
+from .problem import LQProblem
+from .qp import QPData
+from .quadrature import DEFAULT_PAIRING, Quadrature, quadrature
+
+
+def accumulate(index: NDArray[np.intp], values: NDArray, n: int) -> NDArray:
+    """``out[i] = Σ values[index == i]`` for real or complex values."""
+    if np.iscomplexobj(values):
+        return (np.bincount(index, values.real, n) + 1j * np.bincount(index, values.imag, n))
+    return np.bincount(index, values, n)
+
+
+class _Pattern:
+    """COO → CSC conversion that computes the sparsity pattern once and then only scatters values."""
+
+    def __init__(self, rows: NDArray[np.intp], cols: NDArray[np.intp], shape: tuple[int, int]) -> None:
+        self.rows, self.cols, self.shape = rows, cols, shape
+        self._position: NDArray[np.intp] | None = None
+
+    def same_structure(self, rows: NDArray[np.intp], cols: NDArray[np.intp], shape: tuple[int, int]) -> bool:
+        return shape == self.shape and np.array_equal(rows, self.rows) and np.array_equal(cols, self.cols)
+
+    def matrix(self, values: NDArray) -> sp.csc_matrix:
+        if self._position is None:
+            if not hasattr(self, "_indptr"):
+                # first build: let scipy sum duplicates (fast); the scatter map is made on first reuse
+                m = sp.coo_matrix((values, (self.rows, self.cols)), shape=self.shape).tocsc()
+                m.sum_duplicates()
+                self._indptr, self._indices = m.indptr, m.indices
+                return m
+            keys = np.repeat(np.arange(self.shape[1], dtype=np.int64), np.diff(self._indptr)) \
+                * self.shape[0] + self._indices
+            self._position = np.searchsorted(keys, self.cols.astype(np.int64) * self.shape[0] + self.rows)
+        data = accumulate(self._position, values, self._indices.size)
+        return sp.csc_matrix((data, self._indices, self._indptr), shape=self.shape)
+
+
+@dataclass
+class _Coo:
+    """Values of one sparse matrix in COO form, appended group by group."""
+
+    rows: list
+    cols: list
+    vals: list
+    n_rows: int = 0
+
+    @classmethod
+    def empty(cls) -> _Coo:
+        return cls([], [], [])
+
+    def add_affine(self, aff: StackedAffine) -> slice:
+        r, c, v = aff.coo()
+        self.rows.append(r + self.n_rows)
+        self.cols.append(c)
+        self.vals.append(v)
+        start = self.n_rows
+        self.n_rows += aff.n_samples * aff.dim
+        return slice(start, self.n_rows)
+
+    def arrays(self) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray]:
+        if not self.rows:
+            return np.zeros(0, np.intp), np.zeros(0, np.intp), np.zeros(0)
+        return (np.concatenate(self.rows).astype(np.intp), np.concatenate(self.cols).astype(np.intp),
+                np.concatenate(self.vals))
+
+
+def _identity_map(index: NDArray[np.intp]) -> StackedAffine:
+    aff = StackedAffine(index.shape[1], index.shape[0])
+    aff.add_block(None, index)
+    return aff
+
+
+def _ones_map(n_samples: int) -> StackedAffine:
+    return StackedAffine(1, n_samples, offset=np.ones((n_samples, 1)))
+
+
+class Transcription:
+    """A problem transcribed on a mesh: the QP, its layout, and what is needed to rebuild values fast.
+
+    Parameters
+    ----------
+    problem : the LQDO problem.
+    nt : number of mesh points (nodes, both ends included); ignored for user meshes.
+    defects : defect method name or alias (``"TR"`` default, ``"EF"``, ``"HS"``, ``"RK4"``, ``"ZO"``).
+    quadrature : quadrature name (default: DTQP's pairing, ``TR→CTR``, ``HS→CQHS``, ``EF→CEF``, ...).
+    mesh : ``"ED"`` (equidistant) or an array of user points from ``t0`` to ``tf``.
+    ordering : ``"blocked"`` (DTQP) or ``"interleaved"`` variable ordering.
+    """
+
+    def __init__(self, problem: LQProblem, nt: int | None = 100, defects: str | DefectMethod = "TR",
+                 quadrature: str | Quadrature | None = None, mesh: str | ArrayLike = "ED",
+                 ordering: str = "blocked") -> None:
+        if not isinstance(problem, LQProblem):
+            raise ValidationError(f"problem must be an LQProblem; got {type(problem).__name__}")
+        self.method = defect_method(defects)
+        self.quadrature = _resolve_quadrature(quadrature, self.method)
+        self.method.check(problem)
+        self.t = make_mesh(mesh, problem.t0, problem.tf, nt)
+        self.layout = Layout.build(self.t.size, problem.n_states, problem.n_controls, problem.n_params,
+                                   self.method.midpoint_controls, ordering)
+        self.problem = problem
+        self._patterns: dict[str, _Pattern] = {}
+        self._backends: dict[str, Backend] = {}
+        start = time.perf_counter()
+        self.qp = self._build(problem)
+        self.transcribe_time = time.perf_counter() - start
+
+    @property
+    def n_points(self) -> int:
+        return self.t.size
+
+    @property
+    def tm(self) -> NDArray[np.float64]:
+        """Interval midpoints (where midpoint controls live)."""
+        return 0.5 * (self.t[1:] + self.t[:-1])
+
+    def backend(self, name: str) -> Backend:
+        """The backend object for ``name``, created once per transcription so that it can reuse structure."""
+        key = name.lower()
+        if key not in self._backends:
+            self._backends[key] = get_backend(key)
+        return self._backends[key]
+
+    # -- rebuild with new values -----------------------------------------------------------------------
+    def update(self, problem: LQProblem) -> QPData:
+        """Transcribe a problem with the same dimensions on the same mesh, reusing sparsity patterns.
+
+        Raises
+        ------
+        ValidationError
+            If the dimensions differ or the method cannot handle the new problem.
+        """
+        old = self.problem
+        dims_new = (problem.n_states, problem.n_controls, problem.n_params)
+        dims_old = (old.n_states, old.n_controls, old.n_params)
+        if dims_new != dims_old or (problem.t0, problem.tf) != (old.t0, old.tf):
+            raise ValidationError(f"update needs the same dimensions and horizon; got (nx, nu, np) = {dims_new}, "
+                                  f"horizon [{problem.t0:g}, {problem.tf:g}] for a transcription of {dims_old}, "
+                                  f"[{old.t0:g}, {old.tf:g}]")
+        self.method.check(problem)
+        start = time.perf_counter()
+        self.problem = problem
+        self.qp = self._build(problem)
+        self.transcribe_time = time.perf_counter() - start
+        return self.qp
+
+    def assemble(self, problem: LQProblem) -> QPData:
+        """The QP of ``problem`` on this mesh and layout, without changing the transcription's own QP."""
+        return self._build(problem)
+
+    def _matrix(self, key: str, rows: NDArray, cols: NDArray, vals: NDArray, shape: tuple[int, int]
+                ) -> sp.csc_matrix:
+        pattern = self._patterns.get(key)
+        if pattern is None or not pattern.same_structure(rows, cols, shape):
+            pattern = self._patterns[key] = _Pattern(rows, cols, shape)
+        return pattern.matrix(vals)
+
+    # -- assembly --------------------------------------------------------------------------------------
+    def _interval_index(self) -> dict[str, NDArray[np.intp]]:
+        lay = self.layout
+        ns = self.t.size - 1
+        return {"xk": lay.x[:-1], "xk1": lay.x[1:], "uk": lay.u[:-1], "uk1": lay.u[1:], "um": lay.um,
+                "p": np.broadcast_to(lay.p, (ns, lay.p.size))}
+
+    def _node_maps(self) -> dict[str, StackedAffine]:
+        lay, nt = self.layout, self.t.size
+        return {"u": _identity_map(lay.u), "x": _identity_map(lay.x),
+                "p": _identity_map(np.broadcast_to(lay.p, (nt, lay.p.size))), "1": _ones_map(nt)}
+
+    def _midpoint_maps(self, disc: Discretization) -> dict[str, StackedAffine]:
+        lay, ns = self.layout, self.t.size - 1
+        index = self._interval_index()
+        nu = lay.u.shape[1]
+        if self.method.midpoint_controls:
+            u_mid = _identity_map(lay.um)
+        else:
+            half = np.broadcast_to(0.5 * np.eye(nu), (ns, nu, nu))
+            u_mid = StackedAffine(nu, ns)
+            u_mid.add_block(half, lay.u[:-1])
+            u_mid.add_block(half, lay.u[1:])
+        return {"u": u_mid, "x": self.method.midpoint_state(disc).to_affine(index),
+                "p": _identity_map(index["p"]), "1": _ones_map(ns)}
+
+    def _boundary_maps(self) -> dict[str, StackedAffine]:
+        lay = self.layout
+        return {"x0": _identity_map(lay.x[:1]), "xf": _identity_map(lay.x[-1:]), "u0": _identity_map(lay.u[:1]),
+                "uf": _identity_map(lay.u[-1:]), "p": _identity_map(lay.p[None, :]), "1": _ones_map(1)}
+
+    def _build(self, problem: LQProblem) -> QPData:
+        lay, t = self.layout, self.t
+        n = lay.n
+        disc = Discretization(problem, t)
+        # objective -------------------------------------------------------------------------------
+        hr, hc, hv, gi, gv = [], [], [], [], []
+        c0 = 0.0
+        w_nodes, w_mid = self.quadrature.weights(t)
+        samples = [(t, w_nodes, self._node_maps())]
+        if w_mid is not None:
+            samples.append((disc.tm, w_mid, self._midpoint_maps(disc)))
+        for times, weights, maps in samples:
+            for term in problem.lagrange:
+                weight = weights[:, None, None] * term.matrix(times)
+                pieces = quadratic_coo(maps[term.left], maps[term.right], weight, term.left == term.right)
+                for acc, piece in zip((hr, hc, hv, gi, gv), pieces[:5]):
+                    acc.extend(piece)
+                c0 = c0 + pieces[5]
+        bmaps = self._boundary_maps()
+        for term in problem.mayer:
+            weight = term.matrix(t[:1])
+            pieces = quadratic_coo(bmaps[term.left], bmaps[term.right], weight, term.left == term.right)
+            for acc, piece in zip((hr, hc, hv, gi, gv), pieces[:5]):
+                acc.extend(piece)
+            c0 = c0 + pieces[5]
+        cat = (lambda parts, dtype=None: np.concatenate(parts) if parts else np.zeros(0, dtype))
+        H = self._matrix("H", cat(hr, np.intp), cat(hc, np.intp), cat(hv), (n, n))
+        H = ((H + H.T) * 0.5).tocsc()  # exactly symmetric (summation order of duplicates differs across triangles)
+        f = accumulate(cat(gi, np.intp), cat(gv), n)
+        # bounds ------------------------------------------------------------------------------------
+        lb, ub = np.full(n, -np.inf), np.full(n, np.inf)
+        where = {"u": (lay.u, t), "x": (lay.x, t), "x0": (lay.x[:1], t[:1]), "xf": (lay.x[-1:], t[-1:]),
+                 "u0": (lay.u[:1], t[:1]), "uf": (lay.u[-1:], t[-1:]), "p": (lay.p[None, :], t[:1])}
+        for bound in problem.bounds:
+            targets = [where[bound.var]]
+            if bound.var == "u" and lay.um.size:
+                targets.append((lay.um, self.tm))
+            for index, times in targets:
+                lb[index] = np.maximum(lb[index], bound.lb(times)[:, :, 0])
+                ub[index] = np.minimum(ub[index], bound.ub(times)[:, :, 0])
+        infeasible = [f"the bounds on z[{i}] intersect to an empty set (lb={lb[i]:g} > ub={ub[i]:g})"
+                      for i in np.flatnonzero(lb > ub)[:5]]
+        fixed = np.flatnonzero((lb == ub) & np.isfinite(lb))
+        # equality rows: defects, fixed variables, linear equalities --------------------------------
+        eq, eq_rhs, eq_groups = _Coo.empty(), [], {}
+        defects = self.method.defects(disc).to_affine(self._interval_index())
+        eq_groups["defects"] = eq.add_affine(defects)
+        eq_rhs.append(-defects.offset_or_zero().ravel())
+        fixed_map = StackedAffine(1, fixed.size)
+        fixed_map.add_block(None, fixed[:, None])
+        eq_groups["fixed"] = eq.add_affine(fixed_map)
+        eq_rhs.append(lb[fixed])
+        lb[fixed], ub[fixed] = -np.inf, np.inf
+        ineq, ineq_rhs, ineq_groups = _Coo.empty(), [], {}
+        for kind, constraints, coo, rhs, groups in (("equality", problem.equality, eq, eq_rhs, eq_groups),
+                                                    ("inequality", problem.inequality, ineq, ineq_rhs,
+                                                     ineq_groups)):
+            for i, con in enumerate(constraints):
+                aff, b = self._constraint_map(con, t)
+                groups[f"{kind}[{i}]"] = coo.add_affine(aff)
+                rhs.append((b - aff.offset_or_zero()).ravel())
+        Aeq = self._matrix("Aeq", *eq.arrays(), (eq.n_rows, n))
+        Aineq = self._matrix("Aineq", *ineq.arrays(), (ineq.n_rows, n))
+        beq = np.concatenate(eq_rhs) if eq_rhs else np.zeros(0)
+        bineq = np.concatenate(ineq_rhs) if ineq_rhs else np.zeros(0)
+        c0_value = complex(c0) if np.iscomplexobj(c0) else float(c0)
+        return QPData(H, f, c0_value, Aeq, beq, Aineq, bineq, lb, ub, eq_groups, ineq_groups, infeasible)
+
+    def _constraint_map(self, con: Any, t: NDArray[np.float64]) -> tuple[StackedAffine, NDArray]:
+        """Stacked map of one linear constraint: one sample per node (path) or a single one (boundary)."""
+        lay = self.layout
+        samples = t if con.is_path else t[:1]
+        ns = samples.size
+        index = {"u": lay.u, "x": lay.x, "p": np.broadcast_to(lay.p, (ns, lay.p.size)),
+                 "x0": np.broadcast_to(lay.x[0], (ns, lay.x.shape[1])),
+                 "xf": np.broadcast_to(lay.x[-1], (ns, lay.x.shape[1])),
+                 "u0": np.broadcast_to(lay.u[0], (ns, lay.u.shape[1])),
+                 "uf": np.broadcast_to(lay.u[-1], (ns, lay.u.shape[1]))}
+        aff = StackedAffine(con.n_rows, ns)
+        for var, coef in con.terms:
+            aff.add_block(np.asarray(coef(samples)), index[var])
+        return aff, con.b(samples)[:, :, 0]
+
+
+def _resolve_quadrature(name: str | Quadrature | None, method: DefectMethod) -> Quadrature:
+    if name is None:
+        return quadrature(DEFAULT_PAIRING.get(method.name, "composite-trapezoid"))
+    return quadrature(name)
+
+
+def transcribe(problem: LQProblem, nt: int | None = 100, defects: str | DefectMethod = "TR",
+               quadrature: str | Quadrature | None = None, mesh: str | ArrayLike = "ED",
+               ordering: str = "blocked") -> Transcription:
+    """Transcribe ``problem`` into a sparse QP (see :class:`Transcription` for the arguments)."""
+    return Transcription(problem, nt, defects, quadrature, mesh, ordering)
