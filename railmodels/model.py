@@ -1,0 +1,438 @@
+r"""Linearized lateral models: second-order form, state space, plant derivatives and output maps.
+
+Equations of motion (derived by virtual work over the element layout of :mod:`railmodels.topology` and
+the contact forces of :mod:`railmodels.contact`):
+
+.. math::
+   M\ddot q + C(\theta, V)\dot q + K(\theta, V) q = F_u u + F_w(V) w + F_{\dot w}(V)\dot w,
+
+   K = K_{contact} + \sum_e k_e G_e^T G_e,\quad C = C_{contact}(V) + \sum_e c_e G_e^T G_e,
+   \quad F_u = [G_s^T]_{s \in slots}.
+
+``M`` is diagonal (DOFs at the centres of gravity). With the state ``xi = [q; q']``
+
+.. math::
+   A = \begin{bmatrix} 0 & I\\ -M^{-1}K & -M^{-1}C\end{bmatrix},\;
+   B = \begin{bmatrix} 0\\ M^{-1}F_u\end{bmatrix},\;
+   E_w = \begin{bmatrix} 0\\ M^{-1}F_w\end{bmatrix},\;
+   E_{\dot w} = \begin{bmatrix} 0\\ M^{-1}F_{\dot w}\end{bmatrix}
+
+(the thesis eq. 3.28 prints ``+M^{-1}K, +M^{-1}C``: the signs are corrected here). Each plant variable
+``theta_p`` (a stiffness or damping coefficient shared by a group of elements) enters K or C linearly, so
+``dA/dtheta_p = [0 0; -M^{-1} S_p]`` with ``S_p = sum_{e in p} G_e^T G_e`` placed in the K or C block,
+and ``dB = dE_w = dE_wd = 0`` (``F_u`` and the contact terms do not depend on the suspension).
+
+Variants: ``"passive"`` keeps the dampers in the controllable slots (the actuators are still defined,
+in parallel, for simulation with ``u = 0`` or an added force); ``"active"`` removes those dampers so that
+``u`` is the whole slot force (thesis secs. 3.5.1-3.5.2); their damping coefficient then is no plant
+variable. A semi-active damper of coefficient ``c(t) >= 0`` in slot ``s`` is the input
+``u_s = -c(t) v_s`` with ``v_s = damper_velocity_map()[s] @ xi``.
+
+Output names: ``disp:<dof>``, ``vel:<dof>``, ``acc:<dof>``, ``defl:<element>``, ``defl_rate:<element>``,
+``force:<element>`` (passive element force ``k delta + c delta'``, positive in tension), ``u:<slot>``,
+``damper:<slot>`` (force the slot pushes with: ``-c delta'`` passive, ``u`` active).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ._validate import check_choice, check_nonnegative, check_positive
+from .contact import contact_matrices
+from .errors import UnknownNameError
+from .outputs import OutputMap
+from .parameters import PLANT_VARIABLES, Suspension, Vehicle
+from .topology import Element, Topology, bogie_7dof_topology, car_17dof_topology
+
+__all__ = ["SecondOrderSystem", "StateSpace", "LateralModel", "bogie_7dof", "car_17dof", "build_model",
+           "VARIANTS", "MODEL_KINDS"]
+
+VARIANTS = ("passive", "active")
+MODEL_KINDS = ("7dof", "17dof")
+Theta = Mapping[str, float] | Suspension | None
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class SecondOrderSystem:
+    """``M q'' + C q' + K q = F_u u + F_w w + F_wd w'`` with the suspension and contact parts of C, K."""
+
+    M: Array
+    """(n_dof, n_dof) mass matrix [kg, kg m^2]"""
+    C: Array
+    """(n_dof, n_dof) damping matrix"""
+    K: Array
+    """(n_dof, n_dof) stiffness matrix"""
+    F_u: Array
+    """(n_dof, n_controls) actuator force directions"""
+    F_w: Array
+    """(n_dof, n_w) track displacement input matrix"""
+    F_wd: Array
+    """(n_dof, n_w) track rate input matrix"""
+    C_susp: Array
+    """suspension part of C (symmetric PSD)"""
+    K_susp: Array
+    """suspension part of K (symmetric PSD)"""
+    C_contact: Array
+    """creep part of C (diagonal)"""
+    K_contact: Array
+    """creep + gravitational part of K (the only non-symmetric part)"""
+
+
+@dataclass(frozen=True)
+class StateSpace:
+    """``xi' = A xi + B u + E_w w + E_wd w'`` with ``xi = [q; q']``."""
+
+    A: Array
+    """(n_states, n_states)"""
+    B: Array
+    """(n_states, n_controls)"""
+    E_w: Array
+    """(n_states, n_w)"""
+    E_wd: Array
+    """(n_states, n_w)"""
+
+
+class LateralModel:
+    """A linearized lateral rail-vehicle model at a fixed speed (build with :func:`bogie_7dof` or
+    :func:`car_17dof`).
+
+    Parameters
+    ----------
+    kind : ``"7dof"`` or ``"17dof"``
+    topology : bodies, DOF order and element layout
+    vehicle : parameter set
+    speed : vehicle speed V [m/s]
+    variant : ``"passive"`` or ``"active"``
+    """
+
+    def __init__(self, kind: str, topology: Topology, vehicle: Vehicle, speed: float,
+                 variant: str = "passive") -> None:
+        self.kind = check_choice("kind", kind, MODEL_KINDS)
+        self.variant = check_choice("variant", variant, VARIANTS)
+        self.speed = check_positive("speed", speed, "m/s")
+        self.vehicle = vehicle
+        self.topology = topology
+        n = topology.n_dof
+        self._rows = {e.name: e.row(n) for e in topology.elements}
+        self._elements = {e.name: e for e in topology.elements}
+        self._K_parts: dict[str, Array] = {}
+        self._C_parts: dict[str, Array] = {}
+        for e in topology.elements:
+            GtG = np.outer(self._rows[e.name], self._rows[e.name])
+            self._K_parts[e.stiffness] = self._K_parts.get(e.stiffness, 0.0) + GtG
+            if self._has_damper(e):
+                self._C_parts[e.damping] = self._C_parts.get(e.damping, 0.0) + GtG
+        self.plant_names: tuple[str, ...] = tuple(
+            p for p in PLANT_VARIABLES if p in self._K_parts or p in self._C_parts)
+        """plant variables of this model, in :data:`PLANT_VARIABLES` order"""
+        self._contact = contact_matrices(vehicle.contact, topology.wheelsets, n, self.speed)
+        self._F_u = np.array([self._rows[s] for s in topology.slots]).T
+
+    # ----------------------------------------------------------------- names and sizes
+    def _has_damper(self, e: Element) -> bool:
+        return not (self.variant == "active" and e.name in self.topology.slots)
+
+    @property
+    def dof_names(self) -> tuple[str, ...]:
+        """Generalized coordinates in order (see the topology builders)."""
+        return self.topology.dof_names
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        """States ``xi = [q; q']``: the DOF names, then ``<dof>_dot``."""
+        return self.dof_names + tuple(f"{d}_dot" for d in self.dof_names)
+
+    @property
+    def control_names(self) -> tuple[str, ...]:
+        """Actuator (slot) names, in the order of ``u``."""
+        return self.topology.slots
+
+    @property
+    def disturbance_names(self) -> tuple[str, ...]:
+        """Track inputs ``w``: alignments ``y_a<k>`` then cross-levels ``theta_cl<k>`` per wheelset."""
+        k = range(1, len(self.topology.wheelsets) + 1)
+        return tuple(f"y_a{i}" for i in k) + tuple(f"theta_cl{i}" for i in k)
+
+    @property
+    def element_names(self) -> tuple[str, ...]:
+        """All suspension element names."""
+        return tuple(self._elements)
+
+    @property
+    def n_dof(self) -> int:
+        """Number of generalized coordinates."""
+        return self.topology.n_dof
+
+    @property
+    def n_states(self) -> int:
+        """Number of states (2 n_dof)."""
+        return 2 * self.n_dof
+
+    @property
+    def n_controls(self) -> int:
+        """Number of actuator inputs."""
+        return len(self.topology.slots)
+
+    @property
+    def n_w(self) -> int:
+        """Number of track inputs (2 per wheelset)."""
+        return 2 * len(self.topology.wheelsets)
+
+    @staticmethod
+    def _index(kind: str, names: tuple[str, ...], name: str) -> int:
+        try:
+            return names.index(name)
+        except ValueError:
+            raise UnknownNameError(f"{kind} must be one of {', '.join(names)}; got {name!r}") from None
+
+    def dof_index(self, name: str) -> int:
+        """Index of DOF ``name`` in ``q``."""
+        return self._index("dof name", self.dof_names, name)
+
+    def state_index(self, name: str) -> int:
+        """Index of state ``name`` (a DOF name or ``<dof>_dot``) in ``xi``."""
+        return self._index("state name", self.state_names, name)
+
+    @property
+    def wheelset_offsets(self) -> Array:
+        """Distance of each wheelset behind the leading one [m] (leading first)."""
+        x = np.array([w.x for w in self.topology.wheelsets])
+        return x[0] - x
+
+    @property
+    def wheelset_delays(self) -> Array:
+        """Delay of each wheelset's track input behind the leading wheelset [s]: distance / V
+        (the thesis eq. 3.15 prints V/(2b) etc., inverted)."""
+        return self.wheelset_offsets / self.speed
+
+    def with_speed(self, speed: float) -> LateralModel:
+        """The same model at another speed [m/s]."""
+        return LateralModel(self.kind, self.topology, self.vehicle, speed, self.variant)
+
+    def with_variant(self, variant: str) -> LateralModel:
+        """The same model with another variant."""
+        return LateralModel(self.kind, self.topology, self.vehicle, self.speed, variant)
+
+    def __repr__(self) -> str:
+        return (f"LateralModel({self.kind!r}, vehicle={self.vehicle.name!r}, speed={self.speed:g} m/s, "
+                f"variant={self.variant!r})")
+
+    # ----------------------------------------------------------------- plant variables
+    def plant(self, theta: Theta = None) -> dict[str, float]:
+        """All plant variables of the model, the vehicle's values overridden by ``theta``.
+
+        Parameters
+        ----------
+        theta : mapping name -> value (a subset of :attr:`plant_names`; stiffnesses [N/m] > 0,
+            dampings [N s/m] >= 0), or a :class:`Suspension`, or ``None`` for the vehicle's values.
+        """
+        base = self.vehicle.suspension.as_dict()
+        values = {p: base[p] for p in self.plant_names}
+        if theta is None:
+            return values
+        items = theta.as_dict() if isinstance(theta, Suspension) else dict(theta)
+        for p, v in items.items():
+            if p not in values:
+                if isinstance(theta, Suspension):
+                    continue
+                raise UnknownNameError(f"theta keys must be among {', '.join(self.plant_names)}; got {p!r}")
+            check = check_positive if p.startswith("k_") else check_nonnegative
+            values[p] = check(f"theta[{p!r}]", v, "N/m" if p.startswith("k_") else "N s/m")
+        return values
+
+    def theta_vector(self, theta: Theta = None) -> Array:
+        """Plant variables as a vector in :attr:`plant_names` order."""
+        values = self.plant(theta)
+        return np.array([values[p] for p in self.plant_names])
+
+    # ----------------------------------------------------------------- matrices
+    @cached_property
+    def M(self) -> Array:
+        """Mass matrix (diagonal) [kg, kg m^2]."""
+        return np.diag(self.topology.mass)
+
+    def second_order(self, theta: Theta = None) -> SecondOrderSystem:
+        """``M, C, K, F_u, F_w, F_wd`` at plant ``theta`` (and the suspension / contact parts)."""
+        values = self.plant(theta)
+        n = self.n_dof
+        K_s = sum((values[p] * S for p, S in self._K_parts.items()), np.zeros((n, n)))
+        C_s = sum((values[p] * S for p, S in self._C_parts.items()), np.zeros((n, n)))
+        C_c, K_c, F_w, F_wd = self._contact
+        return SecondOrderSystem(self.M, C_s + C_c, K_s + K_c, self._F_u.copy(), F_w.copy(),
+                                 F_wd.copy(), C_s, K_s, C_c.copy(), K_c.copy())
+
+    def _first_order(self, K: Array, C: Array, *inputs: Array) -> tuple[Array, ...]:
+        n = self.n_dof
+        minv = 1.0 / self.topology.mass
+        A = np.zeros((2 * n, 2 * n))
+        A[:n, n:] = np.eye(n)
+        A[n:, :n] = -minv[:, None] * K
+        A[n:, n:] = -minv[:, None] * C
+        out = [A]
+        for F in inputs:
+            G = np.zeros((2 * n, F.shape[1]))
+            G[n:] = minv[:, None] * F
+            out.append(G)
+        return tuple(out)
+
+    def state_space(self, theta: Theta = None) -> StateSpace:
+        """``A, B, E_w, E_wd`` at plant ``theta``."""
+        s = self.second_order(theta)
+        return StateSpace(*self._first_order(s.K, s.C, s.F_u, s.F_w, s.F_wd))
+
+    def second_order_derivatives(self, theta: Theta = None) -> dict[str, tuple[Array, Array]]:
+        """``{p: (dC/dtheta_p, dK/dtheta_p)}`` for every plant variable (constant: K, C are linear)."""
+        self.plant(theta)
+        z = np.zeros((self.n_dof, self.n_dof))
+        return {p: (self._C_parts.get(p, z).copy(), self._K_parts.get(p, z).copy()) for p in self.plant_names}
+
+    def derivatives(self, theta: Theta = None) -> dict[str, StateSpace]:
+        """``{p: StateSpace(dA, dB, dE_w, dE_wd)}``, the exact derivatives with respect to each plant
+        variable (``dB = dE_w = dE_wd = 0``)."""
+        out = {}
+        zu = np.zeros((self.n_dof, self.n_controls))
+        zw = np.zeros((self.n_dof, self.n_w))
+        for p, (dC, dK) in self.second_order_derivatives(theta).items():
+            dA, dB, dEw, dEwd = self._first_order(dK, dC, zu, zw, zw)
+            dA[: self.n_dof, self.n_dof:] = 0.0
+            out[p] = StateSpace(dA, dB, dEw, dEwd)
+        return out
+
+    # ----------------------------------------------------------------- semi-active interface
+    def damper_velocity_map(self) -> Array:
+        """(n_controls, n_states): relative velocity ``v_s = R_s xi`` across each slot [m/s]."""
+        return np.hstack([np.zeros((self.n_controls, self.n_dof)), self._F_u.T])
+
+    def damper_directions(self) -> Array:
+        """(n_dof, n_controls): generalized-force direction of a unit force pushing each slot apart
+        (equals ``F_u``); a damper force ``f = c v_s`` enters as ``-F_u[:, s] f``."""
+        return self._F_u.copy()
+
+    def element_row(self, name: str) -> Array:
+        """Deflection row ``G`` of element ``name`` (deflection = ``G @ q``)."""
+        if name not in self._rows:
+            raise UnknownNameError(f"element must be one of {', '.join(self._rows)}; got {name!r}")
+        return self._rows[name].copy()
+
+    # ----------------------------------------------------------------- outputs
+    @property
+    def output_names(self) -> tuple[str, ...]:
+        """All output names accepted by :meth:`output`."""
+        d, e, s = self.dof_names, self.element_names, self.control_names
+        return (tuple(f"{k}:{x}" for k in ("disp", "vel", "acc") for x in d)
+                + tuple(f"{k}:{x}" for k in ("defl", "defl_rate", "force") for x in e)
+                + tuple(f"{k}:{x}" for k in ("u", "damper") for x in s))
+
+    def _split(self, name: str) -> tuple[str, str]:
+        kind, _, target = name.partition(":")
+        if name not in self.output_names:
+            raise UnknownNameError(f"output name must be '<kind>:<target>' with kind in disp, vel, acc, "
+                                   f"defl, defl_rate, force, u, damper and a valid target (see "
+                                   f"output_names); got {name!r}")
+        return kind, target
+
+    def _empty(self) -> tuple[Array, Array, Array, Array]:
+        return (np.zeros(self.n_states), np.zeros(self.n_controls), np.zeros(self.n_w), np.zeros(self.n_w))
+
+    def _output_parts(self, kind: str, target: str, values: dict[str, float], ss: StateSpace | None,
+                      wrt: str | None) -> tuple[Array, Array, Array, Array]:
+        """Rows of output ``kind:target``; with ``wrt`` the derivative with respect to that variable."""
+        C, D, F, Fd = self._empty()
+        n = self.n_dof
+        if kind in ("disp", "vel"):
+            if wrt is None:
+                C[self.dof_index(target) + (n if kind == "vel" else 0)] = 1.0
+        elif kind == "acc":
+            i = n + self.dof_index(target)
+            C, D, F, Fd = ss.A[i].copy(), ss.B[i].copy(), ss.E_w[i].copy(), ss.E_wd[i].copy()
+        elif kind in ("defl", "defl_rate"):
+            if wrt is None:
+                i0 = n if kind == "defl_rate" else 0
+                C[i0:i0 + n] = self._rows[target]
+        elif kind == "force":
+            e = self._elements[target]
+            G = self._rows[target]
+            if wrt is None:
+                k, c = values[e.stiffness], values[e.damping]
+            else:
+                k, c = float(wrt == e.stiffness), float(wrt == e.damping)
+            C[:n] = k * G
+            C[n:] = c * G if self._has_damper(e) else 0.0
+        elif kind == "u":
+            if wrt is None:
+                D[self.control_names.index(target)] = 1.0
+        elif kind == "damper":
+            if self.variant == "active":
+                if wrt is None:
+                    D[self.control_names.index(target)] = 1.0
+            else:
+                e = self._elements[target]
+                c = values[e.damping] if wrt is None else float(wrt == e.damping)
+                C[n:] = -c * self._rows[target]
+        return C, D, F, Fd
+
+    def output(self, name: str, theta: Theta = None) -> OutputMap:
+        """Output map ``y = C xi + D u + F w + F_d w'`` of output ``name`` at plant ``theta``."""
+        kind, target = self._split(name)
+        values = self.plant(theta)
+        ss = self.state_space(values) if kind == "acc" else None
+        unit = {"disp": "m or rad", "vel": "m/s or rad/s", "acc": "m/s^2 or rad/s^2", "defl": "m",
+                "defl_rate": "m/s", "force": "N", "u": "N", "damper": "N"}[kind]
+        return OutputMap(name, *self._output_parts(kind, target, values, ss, None), unit=unit)
+
+    def output_derivatives(self, name: str, theta: Theta = None) -> dict[str, OutputMap]:
+        """``{p: d(output)/d theta_p}`` as output maps (rows of the derivatives of C, D, F, F_d)."""
+        kind, target = self._split(name)
+        values = self.plant(theta)
+        ders = self.derivatives(values) if kind == "acc" else {p: None for p in self.plant_names}
+        return {p: OutputMap(f"d({name})/d{p}", *self._output_parts(kind, target, values, ders[p], p))
+                for p in self.plant_names}
+
+
+def bogie_7dof(vehicle: Vehicle | None = None, speed: float | None = None, variant: str = "passive",
+               grounded_secondary: bool = False) -> LateralModel:
+    """The 7-DOF bogie (frame y, psi, theta; two wheelsets y, psi), primary suspension only.
+
+    Parameters
+    ----------
+    vehicle : parameters (default: :func:`railmodels.vehicles.cooperrider_vehicle`)
+    speed : V [m/s] (default: :data:`railmodels.vehicles.STUDY_SPEED` ``["7dof"]``)
+    variant : ``"passive"`` or ``"active"`` (the four primary lateral dampers become actuators,
+        thesis eq. 3.24)
+    grounded_secondary : hang the frame from a fixed car body through the secondary suspension
+    """
+    from .vehicles import STUDY_SPEED, cooperrider_vehicle
+
+    vehicle = cooperrider_vehicle() if vehicle is None else vehicle
+    topo = bogie_7dof_topology(vehicle.inertia, vehicle.geometry, grounded_secondary)
+    return LateralModel("7dof", topo, vehicle, STUDY_SPEED["7dof"] if speed is None else speed, variant)
+
+
+def car_17dof(vehicle: Vehicle | None = None, speed: float | None = None,
+              variant: str = "passive") -> LateralModel:
+    """The 17-DOF passenger car (car body y, theta, psi; two bogies y, theta, psi; four wheelsets y, psi).
+
+    Parameters
+    ----------
+    vehicle : parameters (default: :func:`railmodels.vehicles.composite_car`)
+    speed : V [m/s] (default: :data:`railmodels.vehicles.STUDY_SPEED` ``["17dof"]``)
+    variant : ``"passive"`` or ``"active"`` (the four secondary lateral dampers become actuators,
+        thesis eq. 3.29)
+    """
+    from .vehicles import STUDY_SPEED, composite_car
+
+    vehicle = composite_car() if vehicle is None else vehicle
+    topo = car_17dof_topology(vehicle.inertia, vehicle.geometry)
+    return LateralModel("17dof", topo, vehicle, STUDY_SPEED["17dof"] if speed is None else speed, variant)
+
+
+def build_model(kind: str, **kwargs: object) -> LateralModel:
+    """``bogie_7dof(**kwargs)`` for ``kind="7dof"``, ``car_17dof(**kwargs)`` for ``"17dof"``."""
+    check_choice("kind", kind, MODEL_KINDS)
+    return (bogie_7dof if kind == "7dof" else car_17dof)(**kwargs)  # type: ignore[arg-type]

@@ -1,0 +1,215 @@
+"""Physical parameters of the linearized lateral vehicle models (frozen dataclasses, SI units).
+
+Sign and geometry conventions (used by :mod:`railmodels.topology`): x points forward (direction of
+travel), y to the left, z up. Roll ``theta`` is a rotation about x, yaw ``psi`` about z (right-handed).
+Heights are distances *between* planes and are positive in the usual layout:
+
+* ``h_cs``: car-body centre of gravity (c.o.g.) *above* the secondary suspension plane;
+* ``h_ts``: secondary suspension plane *above* the bogie-frame c.o.g.;
+* ``h_tp``: primary suspension plane (wheelset axle height) *below* the bogie-frame c.o.g.
+
+Stiffness and damping values are per element: primary elements per axle box (four per bogie, one per
+wheelset end), secondary elements per side (two per bogie). Creep coefficients are per wheel and are
+stored by meaning (lateral ``f11``, longitudinal ``f33``, the Garg & Dukkipati numbering used by the
+thesis), see rail-params.md section 1.1.
+
+Provenance tags in the field docstrings follow ``shared/reference/rail-params.md``: [V] read in a
+retrieved source, [D] derived from [V] inputs, [R] recalled and not verified, [A] an assumption of this
+package (no source gives the value).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+from ._validate import check_fields
+
+__all__ = [
+    "Inertia",
+    "Geometry",
+    "Suspension",
+    "Contact",
+    "Vehicle",
+    "PLANT_VARIABLES",
+    "STANDARD_GRAVITY",
+]
+
+STANDARD_GRAVITY = 9.80665
+"""Standard gravity [m/s^2], used to turn masses into static axle loads."""
+
+
+def _f(unit: str) -> Any:
+    return field(metadata={"unit": unit})
+
+
+@dataclass(frozen=True)
+class Inertia:
+    """Masses and inertias of the rigid bodies (car body, one bogie frame, one wheelset)."""
+
+    m_c: float = _f("kg")
+    """car body mass [kg]"""
+    I_cx: float = _f("kg m^2")
+    """car body roll inertia about its c.o.g. [kg m^2]"""
+    I_cz: float = _f("kg m^2")
+    """car body yaw inertia about its c.o.g. [kg m^2]"""
+    m_t: float = _f("kg")
+    """bogie frame (truck) mass [kg]"""
+    I_tx: float = _f("kg m^2")
+    """bogie frame roll inertia [kg m^2]"""
+    I_tz: float = _f("kg m^2")
+    """bogie frame yaw inertia [kg m^2]"""
+    m_w: float = _f("kg")
+    """wheelset mass [kg]"""
+    I_wz: float = _f("kg m^2")
+    """wheelset yaw inertia [kg m^2]"""
+
+    def __post_init__(self) -> None:
+        check_fields(self, positive=[f.name for f in dataclasses.fields(self)])
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """Lengths and heights of the suspension layout (see the module docstring for signs)."""
+
+    b: float = _f("m")
+    """half wheelbase (bogie c.o.g. to wheelset axle) [m]"""
+    l: float = _f("m")  # noqa: E741 - the thesis symbol
+    """half bogie-centre spacing (car c.o.g. to bogie pivot, thesis l = l_s) [m]"""
+    d_p: float = _f("m")
+    """half lateral spacing of the primary springs [m]"""
+    d_s: float = _f("m")
+    """half lateral spacing of the secondary (vertical and lateral) springs [m]"""
+    h_cs: float = _f("m")
+    """car body c.o.g. above the secondary suspension plane [m]"""
+    h_ts: float = _f("m")
+    """secondary suspension plane above the bogie-frame c.o.g. [m]"""
+    h_tp: float = _f("m")
+    """primary suspension plane (axle height) below the bogie-frame c.o.g. [m]"""
+    d_sx: float | None = field(default=None, metadata={"unit": "m"})
+    """half lateral spacing of the secondary longitudinal elements; ``None`` means ``d_s`` [m]"""
+
+    def __post_init__(self) -> None:
+        check_fields(self, positive=["b", "l", "d_p", "d_s"], finite=["h_cs", "h_ts", "h_tp"])
+        if self.d_sx is not None:
+            check_fields(self, positive=["d_sx"])
+
+    @property
+    def arm_sx(self) -> float:
+        """Half lateral spacing actually used for the secondary longitudinal elements [m]."""
+        return self.d_s if self.d_sx is None else float(self.d_sx)
+
+
+PLANT_VARIABLES: tuple[str, ...] = (
+    "k_px", "k_py", "k_pz", "c_px", "c_py", "c_pz",
+    "k_sx", "k_sy", "k_sz", "c_sx", "c_sy", "c_sz",
+)
+"""Names of the suspension coefficients that can be plant (design) variables."""
+
+
+@dataclass(frozen=True)
+class Suspension:
+    """Primary (per axle box) and secondary (per side) stiffness and damping coefficients."""
+
+    k_px: float = _f("N/m")
+    """primary longitudinal stiffness per axle box [N/m]"""
+    k_py: float = _f("N/m")
+    """primary lateral stiffness per axle box [N/m]"""
+    k_pz: float = _f("N/m")
+    """primary vertical stiffness per axle box [N/m]"""
+    k_sx: float = _f("N/m")
+    """secondary longitudinal stiffness per side [N/m]"""
+    k_sy: float = _f("N/m")
+    """secondary lateral stiffness per side [N/m]"""
+    k_sz: float = _f("N/m")
+    """secondary vertical stiffness per side [N/m]"""
+    c_px: float = _f("N s/m")
+    """primary longitudinal damping per axle box [N s/m]"""
+    c_py: float = _f("N s/m")
+    """primary lateral damping per axle box [N s/m]"""
+    c_pz: float = _f("N s/m")
+    """primary vertical damping per axle box [N s/m]"""
+    c_sx: float = _f("N s/m")
+    """secondary longitudinal (yaw) damping per side [N s/m]"""
+    c_sy: float = _f("N s/m")
+    """secondary lateral damping per side [N s/m]"""
+    c_sz: float = _f("N s/m")
+    """secondary vertical damping per side [N s/m]"""
+
+    def __post_init__(self) -> None:
+        names = [f.name for f in dataclasses.fields(self)]
+        check_fields(self, positive=[n for n in names if n.startswith("k_")],
+                     nonnegative=[n for n in names if n.startswith("c_")])
+
+    def as_dict(self) -> dict[str, float]:
+        """All coefficients by name (the plant-variable vocabulary of the models)."""
+        return {n: float(getattr(self, n)) for n in PLANT_VARIABLES}
+
+
+@dataclass(frozen=True)
+class Contact:
+    """Linear wheel-rail contact: conical-wheel geometry and Kalker linear creep coefficients."""
+
+    f11: float = _f("N")
+    """lateral creep coefficient per wheel (Kalker G a b C22) [N]"""
+    f33: float = _f("N")
+    """longitudinal creep coefficient per wheel (Kalker G a b C11) [N]"""
+    lam: float = _f("1")
+    """effective conicity lambda [-]"""
+    r0: float = _f("m")
+    """centred wheel rolling radius [m]"""
+    a: float = _f("m")
+    """half distance between the wheel-rail contact points [m]"""
+    axle_load: float = _f("N")
+    """static vertical load per wheelset (both wheels) W [N]"""
+    sigma: float | None = field(default=None, metadata={"unit": "1"})
+    """wheelset roll coefficient, roll = sigma*y/a; ``None`` derives a*lam/(a - r0*lam) [-]"""
+
+    def __post_init__(self) -> None:
+        check_fields(self, positive=["f11", "f33", "lam", "r0", "a", "axle_load"])
+        if self.sigma is not None:
+            check_fields(self, nonnegative=["sigma"])
+
+    @property
+    def roll_coefficient(self) -> float:
+        """Roll coefficient actually used, ``sigma`` or the conical-wheel value [-]."""
+        if self.sigma is not None:
+            return float(self.sigma)
+        return self.a * self.lam / (self.a - self.r0 * self.lam)
+
+    @property
+    def k_gy(self) -> float:
+        """Lateral gravitational stiffness per wheelset W*lam/a (restoring) [N/m]."""
+        return self.axle_load * self.lam / self.a
+
+    @property
+    def k_gpsi(self) -> float:
+        """Yaw gravitational stiffness per wheelset -W*a*lam (negative: destabilising) [N m/rad]."""
+        return -self.axle_load * self.a * self.lam
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """A complete parameter set: bodies, layout, suspension and contact, with its provenance."""
+
+    name: str
+    """short identifier, e.g. ``"composite"``"""
+    inertia: Inertia
+    """masses and inertias"""
+    geometry: Geometry
+    """suspension layout"""
+    suspension: Suspension
+    """suspension coefficients (the default plant)"""
+    contact: Contact
+    """wheel-rail contact"""
+    source: str = ""
+    """where the numbers come from (rail-params.md sections and tags)"""
+
+    def with_suspension(self, **values: float) -> Vehicle:
+        """Return a copy with some suspension coefficients replaced (validated)."""
+        return dataclasses.replace(self, suspension=dataclasses.replace(self.suspension, **values))
+
+    def with_contact(self, **values: float) -> Vehicle:
+        """Return a copy with some contact parameters replaced (validated)."""
+        return dataclasses.replace(self, contact=dataclasses.replace(self.contact, **values))

@@ -1,0 +1,22 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from railmodels import bogie_7dof, car_17dof
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(20240611)
+
+
+@pytest.fixture(params=["7dof", "17dof"])
+def model(request):
+    return bogie_7dof() if request.param == "7dof" else car_17dof()
+
+
+@pytest.fixture(params=["7dof-passive", "7dof-active", "17dof-passive", "17dof-active"])
+def any_model(request):
+    kind, variant = request.param.split("-")
+    return bogie_7dof(variant=variant) if kind == "7dof" else car_17dof(variant=variant)
