@@ -38,6 +38,13 @@ class StackedAffine:
         self.coefs.append(coef)
         self.indices.append(index)
 
+    def compose_add(self, coef: NDArray, other: StackedAffine) -> None:
+        """Add ``coef[s] @ other_s`` (``coef`` ``(n_s, dim, other.dim)``): a linear function of another map."""
+        for c, index in zip(other.coefs, other.indices):
+            self.add_block(coef if c is None else np.einsum("sij,sjk->sik", coef, c), index)
+        if other.offset is not None:
+            self.offset = self.offset_or_zero() + np.einsum("sij,sj->si", coef, other.offset)
+
     def offset_or_zero(self) -> NDArray:
         return np.zeros((self.n_samples, self.dim)) if self.offset is None else self.offset
 

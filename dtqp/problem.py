@@ -234,7 +234,9 @@ class LQProblem:
         if isinstance(side, TimeMatrix):
             tm = side
         elif side is None:
-            return as_time_matrix(np.full((n, 1), default), argument, (n, 1))
+            value = np.full((n, 1), default)
+            value.setflags(write=False)
+            return TimeMatrix((n, 1), value, source=[None] * n)
         elif callable(side):
             tm = as_time_matrix(side, argument, (n, 1), vector=True)
         else:

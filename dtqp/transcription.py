@@ -276,9 +276,11 @@ class Transcription:
                                                     ("inequality", problem.inequality, ineq, ineq_rhs,
                                                      ineq_groups)):
             for i, con in enumerate(constraints):
-                aff, b = self._constraint_map(con, t)
-                groups[f"{kind}[{i}]"] = coo.add_affine(aff)
-                rhs.append((b - aff.offset_or_zero()).ravel())
+                first = coo.n_rows
+                for aff, b in self._constraint_maps(con, t, disc):
+                    coo.add_affine(aff)
+                    rhs.append((b - aff.offset_or_zero()).ravel())
+                groups[f"{kind}[{i}]"] = slice(first, coo.n_rows)
         Aeq = self._matrix("Aeq", *eq.arrays(), (eq.n_rows, n))
         Aineq = self._matrix("Aineq", *ineq.arrays(), (ineq.n_rows, n))
         beq = np.concatenate(eq_rhs) if eq_rhs else np.zeros(0)
@@ -286,20 +288,35 @@ class Transcription:
         c0_value = complex(c0) if np.iscomplexobj(c0) else float(c0)
         return QPData(H, f, c0_value, Aeq, beq, Aineq, bineq, lb, ub, eq_groups, ineq_groups, infeasible)
 
-    def _constraint_map(self, con: Any, t: NDArray[np.float64]) -> tuple[StackedAffine, NDArray]:
-        """Stacked map of one linear constraint: one sample per node (path) or a single one (boundary)."""
+    def _constraint_maps(self, con: Any, t: NDArray[np.float64], disc: Discretization
+                         ) -> list[tuple[StackedAffine, NDArray]]:
+        """Stacked maps and right-hand sides of one linear constraint.
+
+        A boundary constraint has one sample; a path constraint one per node and, when the method has
+        midpoint controls and the constraint involves ``u``, one per interval midpoint too (with the
+        method's midpoint state), so that the midpoint controls cannot escape it.
+        """
         lay = self.layout
-        samples = t if con.is_path else t[:1]
-        ns = samples.size
-        index = {"u": lay.u, "x": lay.x, "p": np.broadcast_to(lay.p, (ns, lay.p.size)),
-                 "x0": np.broadcast_to(lay.x[0], (ns, lay.x.shape[1])),
-                 "xf": np.broadcast_to(lay.x[-1], (ns, lay.x.shape[1])),
-                 "u0": np.broadcast_to(lay.u[0], (ns, lay.u.shape[1])),
-                 "uf": np.broadcast_to(lay.u[-1], (ns, lay.u.shape[1]))}
-        aff = StackedAffine(con.n_rows, ns)
-        for var, coef in con.terms:
-            aff.add_block(np.asarray(coef(samples)), index[var])
-        return aff, con.b(samples)[:, :, 0]
+        if not con.is_path:
+            samples = [(t[:1], self._boundary_maps())]
+        else:
+            nt = t.size
+            node = self._node_maps()
+            node.update({v: _identity_map(np.broadcast_to(idx, (nt, idx.size))) for v, idx in
+                         (("x0", lay.x[0]), ("xf", lay.x[-1]), ("u0", lay.u[0]), ("uf", lay.u[-1]))})
+            samples = [(t, node)]
+            if self.method.midpoint_controls and any(v == "u" for v, _ in con.terms):
+                mid = self._midpoint_maps(disc)
+                mid.update({v: _identity_map(np.broadcast_to(idx, (nt - 1, idx.size))) for v, idx in
+                            (("x0", lay.x[0]), ("xf", lay.x[-1]), ("u0", lay.u[0]), ("uf", lay.u[-1]))})
+                samples.append((disc.tm, mid))
+        out = []
+        for times, maps in samples:
+            aff = StackedAffine(con.n_rows, times.size, offset=np.zeros((times.size, con.n_rows)))
+            for var, coef in con.terms:
+                aff.compose_add(np.asarray(coef(times)), maps[var])
+            out.append((aff, con.b(times)[:, :, 0]))
+        return out
 
 
 def _resolve_quadrature(name: str | Quadrature | None, method: DefectMethod) -> Quadrature:
