@@ -90,9 +90,20 @@ class ScaledQP:
     def scale_point(self, z: NDArray) -> NDArray:
         return (z - self.shift) / self.d
 
+    def scale_solution(self, z: NDArray, y_eq: NDArray, y_ineq: NDArray, mu: NDArray
+                       ) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+        """The inverse of :meth:`unscale`: a point and multipliers of the original QP in scaled form."""
+        return (self.scale_point(z), y_eq * self.sigma / self.e_eq, y_ineq * self.sigma / self.e_ineq,
+                mu * self.sigma * self.d)
+
 
 def _pow2(v: NDArray) -> NDArray:
     return np.exp2(np.round(np.log2(v)))
+
+
+def _inv_sqrt(v: NDArray) -> NDArray:
+    """``1/sqrt(v)`` where ``v > 0``, 1 elsewhere (empty rows and columns are left alone)."""
+    return np.where(v > 0, 1.0 / np.sqrt(np.where(v > 0, v, 1.0)), 1.0)
 
 
 def _col_absmax(M: sp.spmatrix) -> NDArray:
@@ -117,18 +128,12 @@ def scale_qp(qp: QPData, scale: NDArray, shift: NDArray, auto: bool = True, iter
             Dm = sp.diags(d)
             Hs = Dm @ H @ Dm
             Es, Is = sp.diags(e_eq) @ Aeq @ Dm, sp.diags(e_in) @ Ain @ Dm
+            # bounds are scaled with their variable (lb / d), so they do not enter the column norms
             col = np.maximum(_col_absmax(Hs), np.maximum(_col_absmax(Es), _col_absmax(Is)))
-            # finite bounds act like identity rows of the constraint matrix
-            bounded = np.isfinite(qp.lb) | np.isfinite(qp.ub)
-            col = np.where(bounded, np.maximum(col, 1.0), col)
-            row_eq, row_in = _row_absmax(Es), _row_absmax(Is)
-            d_fac = np.where(col > 0, 1.0 / np.sqrt(np.where(col > 0, col, 1.0)), 1.0)
-            if np.max(np.abs(np.log2(d_fac)), initial=0) < 0.5 and \
-                    np.max(np.abs(np.log2(np.where(row_eq > 0, row_eq, 1.0))), initial=0) < 1.0:
+            factors = [_pow2(_inv_sqrt(v)) for v in (col, _row_absmax(Es), _row_absmax(Is))]
+            if all(np.all(f == 1.0) for f in factors):
                 break
-            d = d * _pow2(d_fac)
-            e_eq = e_eq * _pow2(np.where(row_eq > 0, 1.0 / np.sqrt(np.where(row_eq > 0, row_eq, 1.0)), 1.0))
-            e_in = e_in * _pow2(np.where(row_in > 0, 1.0 / np.sqrt(np.where(row_in > 0, row_in, 1.0)), 1.0))
+            d, e_eq, e_in = d * factors[0], e_eq * factors[1], e_in * factors[2]
     Dm = sp.diags(d)
     Hs = (Dm @ H @ Dm).tocsc()
     fs = d * (H @ shift + qp.f)

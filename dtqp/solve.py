@@ -128,9 +128,16 @@ def solve(problem: LQProblem | Transcription, nt: int | None = 100, defects: str
         return _failed(tr, status, result.message or "the backend returned no finite point", name, timings,
                        start, result.info)
     t0 = time.perf_counter()
-    z, y_eq, y_in, mu = scaled.unscale(result.z, _or_zeros(result.y_eq, qp.Aeq.shape[0]),
-                                       _or_zeros(result.y_ineq, qp.Aineq.shape[0]), _or_zeros(result.mu, qp.n))
-    certificate = certify(qp, z, y_eq, y_in, mu, convexity, CERTIFICATE_TOL)
+    multipliers_scaled = (_or_zeros(result.y_eq, qp.Aeq.shape[0]), _or_zeros(result.y_ineq, qp.Aineq.shape[0]),
+                          _or_zeros(result.mu, qp.n))
+    z, y_eq, y_in, mu = scaled.unscale(result.z, *multipliers_scaled)
+    # residuals on an equilibrated QP (unit-free: every KKT column and row has norm ~1), also when the
+    # solve itself ran unscaled
+    if scaling.auto:
+        certificate = certify(scaled.qp, result.z, *multipliers_scaled, convexity, CERTIFICATE_TOL)
+    else:
+        measure = scale_qp(qp, np.ones(qp.n), np.zeros(qp.n), True, scaling.iterations)
+        certificate = certify(measure.qp, *measure.scale_solution(z, y_eq, y_in, mu), convexity, CERTIFICATE_TOL)
     timings["certify"] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - start
     U, X, P, Um = tr.layout.unpack(z)
