@@ -1,0 +1,54 @@
+"""Helpers shared by the backend modules: lazy imports, native-option handling."""
+from __future__ import annotations
+
+import importlib
+import warnings
+from types import ModuleType
+from typing import Any
+
+from ..errors import SolverNotInstalledError, ValidationError
+from .base import Backend, SolverOptions
+
+
+def import_solver(backend: type[Backend] | Backend) -> ModuleType:
+    """Import the package behind ``backend`` or raise :class:`SolverNotInstalledError` with the install hint."""
+    from . import install_hint
+
+    cls = backend if isinstance(backend, type) else type(backend)
+    try:
+        return importlib.import_module(cls.package)
+    except ImportError as exc:
+        raise SolverNotInstalledError(
+            f"backend {cls.name!r} must have its package {cls.package!r} installed; it is not. "
+            f"Install it with `{install_hint(cls)}`"
+        ) from exc
+
+
+def set_attributes(settings: Any, values: dict[str, Any], backend: str) -> None:
+    """Set each ``values`` item on a native settings object, rejecting names it does not have."""
+    known = {a for a in dir(settings) if not a.startswith("_")}
+    unknown = sorted(set(values) - known)
+    if unknown:
+        raise ValidationError(
+            f"options.native must hold {backend} settings only; got unknown {unknown}. "
+            f"Known settings: {sorted(known)}"
+        )
+    for key, value in values.items():
+        try:
+            setattr(settings, key, value)
+        except (TypeError, ValueError, AttributeError) as exc:
+            raise ValidationError(f"options.native[{key!r}] must be a valid {backend} setting; got {value!r}") from exc
+
+
+def options_or_default(options: SolverOptions | None) -> SolverOptions:
+    """``options``, or the defaults when ``None``."""
+    if options is None:
+        return SolverOptions()
+    if not isinstance(options, SolverOptions):
+        raise ValidationError(f"options must be a SolverOptions or None; got {type(options).__name__}")
+    return options
+
+
+def warn_unsupported(backend: str, what: str, value: Any) -> None:
+    """Warn (rather than silently ignore) that ``backend`` cannot honour an option."""
+    warnings.warn(f"the {backend} backend does not support {what}; got {value!r}, which is ignored", stacklevel=3)

@@ -1,0 +1,95 @@
+r"""Clarabel (interior point, direct API).
+
+Clarabel solves ``min ½ zᵀPz + qᵀz  s.t.  A z + s = b, s ∈ K`` with ``P`` the upper triangle of ``H``. The
+QP is rewritten by :func:`~dtqp.backends._convert.cone_form`: equality rows (and bound/inequality rows with
+``l = u``) in the zero cone, each finite upper side ``a z ≤ u`` and each finite lower side ``-a z ≤ -l`` in
+the nonnegative cone. Clarabel's stationarity ``P z + q + Aᵀ w = 0`` with ``w ∈ K*`` gives the
+:mod:`dtqp.qp` multipliers as ``y = w_zero + w_upper - w_lower`` per two-sided row, then
+``y_eq, λ, μ`` by block (verified numerically in the tests).
+
+Options: ``tol`` → ``tol_feas``, ``tol_gap_abs``, ``tol_gap_rel``; ``max_iter`` → ``max_iter``;
+``time_limit`` → ``time_limit``; ``verbose`` → ``verbose``; ``native`` → any ``DefaultSettings`` attribute
+(unknown names raise :class:`~dtqp.errors.ValidationError`). No warm start (interior point).
+"""
+from __future__ import annotations
+
+import time
+from typing import ClassVar
+
+import numpy as np
+
+from ..qp import QPData
+from . import register_backend
+from ._common import import_solver, options_or_default, set_attributes
+from ._convert import cone_form, split_two_sided, two_sided, upper_triangle
+from .base import Backend, BackendError, BackendResult, SolverOptions, Status, WarmStart
+
+#: Clarabel ``SolverStatus`` name -> :class:`Status`.
+STATUS_MAP: dict[str, Status] = {
+    "Solved": Status.OPTIMAL,
+    "AlmostSolved": Status.OPTIMAL_INACCURATE,
+    "PrimalInfeasible": Status.INFEASIBLE,
+    "AlmostPrimalInfeasible": Status.INFEASIBLE,
+    "DualInfeasible": Status.UNBOUNDED,
+    "AlmostDualInfeasible": Status.UNBOUNDED,
+    "MaxIterations": Status.MAX_ITERATIONS,
+    "MaxTime": Status.TIME_LIMIT,
+    "NumericalError": Status.NUMERICAL_ERROR,
+    "InsufficientProgress": Status.NUMERICAL_ERROR,
+    "CallbackTerminated": Status.SOLVER_ERROR,
+    "Unsolved": Status.SOLVER_ERROR,
+}
+
+
+@register_backend
+class ClarabelBackend(Backend):
+    """Clarabel interior-point solver through its direct Python API (see the module docstring)."""
+
+    name: ClassVar[str] = "clarabel"
+    package: ClassVar[str] = "clarabel"
+    extra: ClassVar[str] = ""
+    supports_inequalities: ClassVar[bool] = True
+    supports_warm_start: ClassVar[bool] = False
+
+    def solve(
+        self, qp: QPData, options: SolverOptions | None = None, warm_start: WarmStart | None = None
+    ) -> BackendResult:
+        """Solve ``qp``; ``warm_start`` is accepted and ignored (interior point)."""
+        clarabel = import_solver(self)
+        options = options_or_default(options)
+        ts = two_sided(qp)
+        cf = cone_form(ts)
+        cones = []
+        if cf.zero.size:
+            cones.append(clarabel.ZeroConeT(cf.zero.size))
+        if cf.upper.size + cf.lower.size:
+            cones.append(clarabel.NonnegativeConeT(cf.upper.size + cf.lower.size))
+
+        settings = clarabel.DefaultSettings()
+        settings.verbose = bool(options.verbose)
+        settings.max_iter = int(options.max_iter)
+        settings.tol_feas = settings.tol_gap_abs = settings.tol_gap_rel = float(options.tol)
+        if options.time_limit is not None:
+            settings.time_limit = float(options.time_limit)
+        set_attributes(settings, options.native, "clarabel")
+
+        start = time.perf_counter()
+        try:
+            solver = clarabel.DefaultSolver(upper_triangle(qp.H), qp.f.astype(float), cf.A, cf.b, cones, settings)
+            sol = solver.solve()
+        except Exception as exc:  # the Rust core raises plain exceptions (e.g. PanicException)
+            raise BackendError(f"clarabel failed on a QP with n={qp.n}, m={ts.m}: {exc}") from exc
+        elapsed = time.perf_counter() - start
+
+        status = STATUS_MAP.get(str(sol.status).split(".")[-1], Status.SOLVER_ERROR)
+        result = BackendResult(
+            status=status, z=None, iterations=int(sol.iterations), solve_time=elapsed,
+            message=f"clarabel: {sol.status}", info=sol,
+        )
+        if status.is_optimal or status in (Status.MAX_ITERATIONS, Status.TIME_LIMIT, Status.NUMERICAL_ERROR):
+            z = np.array(sol.x, dtype=float)
+            if z.size == qp.n and np.all(np.isfinite(z)):
+                result.z = z
+                y = cf.two_sided_dual(np.asarray(sol.z, dtype=float), ts.m)
+                result.y_eq, result.y_ineq, result.mu = split_two_sided(y, ts, qp.n)
+        return result

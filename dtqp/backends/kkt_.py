@@ -1,0 +1,189 @@
+r"""Direct sparse KKT solve for equality-constrained QPs.
+
+For ``min ½ zᵀHz + fᵀz  s.t.  A z = b`` (no inequality rows, no finite bounds) the optimum solves
+
+.. math::
+
+    K \begin{bmatrix} z \\ y \end{bmatrix} = \begin{bmatrix} -f \\ b \end{bmatrix},\qquad
+    K = \begin{bmatrix} H & A^\top \\ A & 0 \end{bmatrix},
+
+with ``y`` already in the :mod:`dtqp.qp` convention (``H z + f + Aᵀ y = 0``). The factorised matrix is the
+quasi-definite regularisation ``K_δ = K + diag(δ I, -δ I)`` with ``δ = delta·max(1, max|K|)``
+(``delta = 1e-10`` by default), which any symmetric ordering factors as ``L D Lᵀ`` without pivoting
+(Vanderbei 1995). Iterative refinement on the *unregularised* ``K`` (``x ← x + K_δ⁻¹ (rhs - K x)``) runs
+until the residual stops improving by at least a factor 2 (at most ``max_refine`` steps, default 20).
+
+Backends: qdldl when installed (``pip install dtqp-railmodels[solvers]``), else ``scipy.sparse.linalg.splu``.
+With qdldl the symbolic factorisation is cached on the instance and reused (``Solver.update``) when the
+next QP has the same sparsity pattern; ``factorizations`` and ``reuses`` count what happened. qdldl's
+``D`` also gives the inertia: anything other than ``n`` positive and ``m`` negative pivots means ``H`` is
+not positive definite on the null space of ``A`` and raises :class:`~dtqp.errors.NonConvexError` (the splu
+path cannot check this).
+
+Status: ``OPTIMAL`` when the refined relative residual is ``≤ tol``; ``OPTIMAL_INACCURATE`` when it is
+``≤ √tol``; otherwise ``INFEASIBLE`` if the residual sits in the equality rows (``A z = b`` inconsistent,
+``A`` rank-deficient), ``UNBOUNDED`` if it sits in the stationarity rows (a direction of zero curvature
+with descent), and ``NUMERICAL_ERROR`` for a failed factorisation. Native options: ``delta``,
+``max_refine``, ``method`` (``"qdldl"`` or ``"splu"``).
+"""
+from __future__ import annotations
+
+import importlib.util
+import time
+from typing import Any, ClassVar
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from numpy.typing import NDArray
+
+from ..errors import NonConvexError, ValidationError
+from ..qp import QPData
+from . import register_backend
+from ._common import options_or_default, warn_unsupported
+from ._convert import same_pattern
+from .base import Backend, BackendResult, SolverOptions, Status, WarmStart
+
+_NATIVE = {"delta", "max_refine", "method"}
+
+
+@register_backend
+class KKTBackend(Backend):
+    """Direct ``LDLᵀ`` (qdldl) or ``LU`` (splu) solve of the KKT system (see the module docstring)."""
+
+    name: ClassVar[str] = "kkt"
+    package: ClassVar[str] = "scipy"
+    extra: ClassVar[str] = ""
+    supports_inequalities: ClassVar[bool] = False
+    supports_warm_start: ClassVar[bool] = False
+
+    def __init__(self) -> None:
+        self._pattern: sp.csc_matrix | None = None
+        self._solver: Any = None
+        self.factorizations = 0
+        self.reuses = 0
+
+    @staticmethod
+    def qdldl_available() -> bool:
+        return importlib.util.find_spec("qdldl") is not None
+
+    def solve(
+        self, qp: QPData, options: SolverOptions | None = None, warm_start: WarmStart | None = None
+    ) -> BackendResult:
+        """Solve the equality-constrained ``qp``; ``warm_start`` is accepted and ignored (direct method)."""
+        options = options_or_default(options)
+        if qp.has_inequalities:
+            raise ValidationError(
+                "qp must be equality-constrained for the kkt backend (no inequality rows, no finite bounds); "
+                f"got {qp.Aineq.shape[0]} inequality rows and "
+                f"{int(np.isfinite(qp.lb).sum() + np.isfinite(qp.ub).sum())} finite bounds. "
+                "Use a backend that handles inequalities: 'clarabel', 'piqp', 'osqp', 'cvxpy' or a qpsolvers one"
+            )
+        unknown = sorted(set(options.native) - _NATIVE)
+        if unknown:
+            raise ValidationError(f"options.native must hold kkt settings only {sorted(_NATIVE)}; got unknown {unknown}")
+        if options.time_limit is not None:
+            warn_unsupported("kkt", "time_limit (it is a direct method)", options.time_limit)
+        delta_rel = float(options.native.get("delta", 1e-10))
+        max_refine = int(options.native.get("max_refine", 20))
+        method = options.native.get("method", "qdldl" if self.qdldl_available() else "splu")
+        if method not in ("qdldl", "splu"):
+            raise ValidationError(f"options.native['method'] must be 'qdldl' or 'splu'; got {method!r}")
+
+        n, m = qp.n, qp.Aeq.shape[0]
+        K = sp.bmat([[qp.H, qp.Aeq.T], [qp.Aeq, None]], format="csc")
+        rhs = np.concatenate([-qp.f, qp.beq]).astype(float)
+        scale = max(1.0, float(np.abs(K.data).max())) if K.nnz else 1.0
+        delta = delta_rel * scale
+        K_reg = (K + sp.diags(np.concatenate([np.full(n, delta), np.full(m, -delta)]))).tocsc()
+
+        start = time.perf_counter()
+        try:
+            solve_reg = self._factor(K_reg, n, m, method)
+        except NonConvexError:
+            raise
+        except (ValueError, RuntimeError, ArithmeticError) as exc:
+            self._pattern = self._solver = None
+            return BackendResult(
+                status=Status.NUMERICAL_ERROR, z=None, solve_time=time.perf_counter() - start,
+                message=f"kkt: factorisation of the {n + m}x{n + m} KKT matrix failed: {exc}", info={"method": method},
+            )
+
+        x = solve_reg(rhs)
+        r = rhs - K @ x
+        norms = [np.linalg.norm(r, np.inf)]
+        steps = 0
+        for steps in range(1, max_refine + 1):
+            x_new = x + solve_reg(r)
+            r_new = rhs - K @ x_new
+            nr = np.linalg.norm(r_new, np.inf)
+            if not np.isfinite(nr) or nr >= norms[-1]:
+                steps -= 1
+                break
+            x, r = x_new, r_new
+            norms.append(nr)
+            if nr > 0.5 * norms[-2] or nr == 0.0:
+                break
+        elapsed = time.perf_counter() - start
+
+        z, y = x[:n], x[n:]
+        Hz, ATy, Az = qp.H @ z, qp.Aeq.T @ y, qp.Aeq @ z
+        inf = np.inf
+        rel_stat = np.linalg.norm(r[:n], inf) / (
+            1.0 + max(np.linalg.norm(qp.f, inf), np.linalg.norm(Hz, inf), np.linalg.norm(ATy, inf))
+        )
+        rel_eq = np.linalg.norm(r[n:], inf) / (1.0 + max(np.linalg.norm(qp.beq, inf), np.linalg.norm(Az, inf))) if m else 0.0
+        rel = max(rel_stat, rel_eq)
+        info = {"method": method, "residuals": norms, "relative_residual": rel, "delta": delta, "reused": self._reused}
+        tol = float(options.tol)
+        if rel <= tol:
+            status = Status.OPTIMAL
+        elif rel <= np.sqrt(tol):
+            status = Status.OPTIMAL_INACCURATE
+        elif not np.all(np.isfinite(x)):
+            status = Status.NUMERICAL_ERROR
+        elif rel_eq >= rel_stat:
+            status = Status.INFEASIBLE
+        else:
+            status = Status.UNBOUNDED
+        result = BackendResult(
+            status=status, z=None, iterations=steps, solve_time=elapsed,
+            message=f"kkt ({method}): relative residual {rel:.2e} after {steps} refinement steps", info=info,
+        )
+        if status.is_optimal:
+            result.z, result.y_eq = x[:n].copy(), x[n:].copy()
+            result.y_ineq, result.mu = np.zeros(0), np.zeros(n)
+        return result
+
+    def _factor(self, K_reg: sp.csc_matrix, n: int, m: int, method: str):
+        """Factor ``K_reg`` (reusing the cached symbolic factorisation when possible); returns a solve callable."""
+        self._reused = False
+        if method == "splu":
+            self._pattern = self._solver = None
+            lu = spla.splu(K_reg, permc_spec="COLAMD")
+            self.factorizations += 1
+            return lu.solve
+
+        import qdldl
+
+        K_up = sp.csc_matrix(sp.triu(K_reg, format="csc"))
+        K_up.sort_indices()
+        if self._solver is not None and self._pattern is not None and same_pattern(self._pattern, K_up):
+            self._solver.update(K_up, upper=True)
+            self.reuses += 1
+            self._reused = True
+        else:
+            self._solver = qdldl.Solver(K_up, upper=True)
+            self._pattern = K_up
+            self.factorizations += 1
+        _, D, _ = self._solver.factors()
+        n_pos, n_neg = int(np.sum(D > 0)), int(np.sum(D < 0))
+        if n_pos != n or n_neg != m:
+            raise NonConvexError(
+                f"H must be positive definite on the null space of Aeq for the kkt backend; the KKT matrix has "
+                f"inertia ({n_pos}, {n_neg}) instead of ({n}, {m}). Check that H is positive semidefinite"
+            )
+        solver = self._solver
+        return lambda b: np.asarray(solver.solve(np.ascontiguousarray(b)), dtype=float)
+
+    _reused: bool = False

@@ -1,0 +1,90 @@
+r"""PIQP (proximal interior point, ``piqp.SparseSolver``, 0.7 API).
+
+PIQP solves ``min ½ zᵀPz + cᵀz  s.t.  A z = b,  h_l ≤ G z ≤ h_u,  x_l ≤ z ≤ x_u`` natively, so the QP is
+passed as is (``h_l = -∞``; infinite bounds are ``±∞``). Its stationarity
+``P z + c + Aᵀ y + Gᵀ (z_u - z_l) + (z_bu - z_bl) = 0`` with all ``z_* ≥ 0`` gives the :mod:`dtqp.qp`
+multipliers ``y_eq = y``, ``λ = z_u - z_l`` (``z_l = 0`` since ``h_l = -∞``), ``μ = z_bu - z_bl``
+(verified numerically in the tests). ``P`` is passed as the upper triangle of ``H``.
+
+Options: ``tol`` → ``eps_abs`` = ``eps_rel``; ``max_iter``; ``verbose``; ``native`` → any ``settings``
+attribute (unknown names raise :class:`~dtqp.errors.ValidationError`). PIQP 0.7 has no time limit (a
+``time_limit`` warns) and no warm start.
+"""
+from __future__ import annotations
+
+import time
+from typing import ClassVar
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..qp import QPData
+from . import register_backend
+from ._common import import_solver, options_or_default, set_attributes, warn_unsupported
+from ._convert import upper_triangle
+from .base import Backend, BackendError, BackendResult, SolverOptions, Status, WarmStart
+
+#: PIQP ``Status`` member name -> :class:`Status`.
+STATUS_MAP: dict[str, Status] = {
+    "PIQP_SOLVED": Status.OPTIMAL,
+    "PIQP_MAX_ITER_REACHED": Status.MAX_ITERATIONS,
+    "PIQP_PRIMAL_INFEASIBLE": Status.INFEASIBLE,
+    "PIQP_DUAL_INFEASIBLE": Status.UNBOUNDED,
+    "PIQP_NUMERICS": Status.NUMERICAL_ERROR,
+    "PIQP_UNSOLVED": Status.SOLVER_ERROR,
+    "PIQP_INVALID_SETTINGS": Status.SOLVER_ERROR,
+}
+
+
+@register_backend
+class PIQPBackend(Backend):
+    """PIQP sparse interior-point solver (see the module docstring)."""
+
+    name: ClassVar[str] = "piqp"
+    package: ClassVar[str] = "piqp"
+    extra: ClassVar[str] = "solvers"
+    supports_inequalities: ClassVar[bool] = True
+    supports_warm_start: ClassVar[bool] = False
+
+    def solve(
+        self, qp: QPData, options: SolverOptions | None = None, warm_start: WarmStart | None = None
+    ) -> BackendResult:
+        """Solve ``qp``; ``warm_start`` is accepted and ignored (PIQP 0.7 has no warm start)."""
+        piqp = import_solver(self)
+        options = options_or_default(options)
+        if options.time_limit is not None:
+            warn_unsupported("piqp", "time_limit", options.time_limit)
+        solver = piqp.SparseSolver()
+        s = solver.settings
+        s.verbose = bool(options.verbose)
+        s.max_iter = int(options.max_iter)
+        s.eps_abs = s.eps_rel = float(options.tol)
+        set_attributes(s, options.native, "piqp")
+
+        n_eq, n_in = qp.Aeq.shape[0], qp.Aineq.shape[0]
+        A = sp.csc_matrix(qp.Aeq) if n_eq else None
+        b = np.asarray(qp.beq, dtype=float) if n_eq else None
+        G = sp.csc_matrix(qp.Aineq) if n_in else None
+        h_u = np.asarray(qp.bineq, dtype=float) if n_in else None
+        h_l = np.full(n_in, -np.inf) if n_in else None
+        start = time.perf_counter()
+        try:
+            solver.setup(upper_triangle(qp.H), np.asarray(qp.f, dtype=float), A, b, G, h_l, h_u,
+                         np.asarray(qp.lb, dtype=float), np.asarray(qp.ub, dtype=float))
+            native_status = solver.solve()
+        except (ValueError, RuntimeError, TypeError) as exc:
+            raise BackendError(f"piqp failed on a QP with n={qp.n}, m_eq={n_eq}, m_ineq={n_in}: {exc}") from exc
+        elapsed = time.perf_counter() - start
+
+        name = getattr(native_status, "name", str(native_status))
+        status = STATUS_MAP.get(name, Status.SOLVER_ERROR)
+        r = solver.result
+        result = BackendResult(
+            status=status, z=None, iterations=int(r.info.iter), solve_time=elapsed, message=f"piqp: {name}", info=r,
+        )
+        if status.is_optimal or status is Status.MAX_ITERATIONS:
+            result.z = np.array(r.x, dtype=float)
+            result.y_eq = np.array(r.y, dtype=float) if n_eq else np.zeros(0)
+            result.y_ineq = np.array(r.z_u, dtype=float) - np.array(r.z_l, dtype=float) if n_in else np.zeros(0)
+            result.mu = np.array(r.z_bu, dtype=float) - np.array(r.z_bl, dtype=float)
+        return result
