@@ -15,7 +15,7 @@ from .indices import IndexData, PerformanceIndex, index_derivatives, index_terms
 from .model import LateralModel, SecondOrderSystem, StateSpace, bogie_7dof, build_model, car_17dof
 from .mr_damper import (MRDamperParameters, bouc_wen_jacobian, bouc_wen_rhs, mr_force, mr_force_gradient,
                         mr_parameters, rail_damper, smooth_abs, smooth_abs_error_bound, spencer_1997)
-from .mr_loops import MRLoop, MRSimulation, simulate_mr, steady_loop, steady_loops
+from .mr_loops import MRLoop, MRSimulation, simulate_mr, simulate_mr_batch, steady_loop, steady_loops
 from .outputs import OutputMap, stack_outputs
 from .parameters import PLANT_VARIABLES, Contact, Geometry, Inertia, Suspension, Vehicle
 from .simulate import Simulation, simulate
@@ -38,6 +38,6 @@ __all__ = [
     "disturbance",
     "MRDamperParameters", "spencer_1997", "rail_damper", "mr_parameters", "bouc_wen_rhs",
     "bouc_wen_jacobian", "mr_force", "mr_force_gradient", "smooth_abs", "smooth_abs_error_bound",
-    "MRSimulation", "simulate_mr", "MRLoop", "steady_loop", "steady_loops",
+    "MRSimulation", "simulate_mr", "simulate_mr_batch", "MRLoop", "steady_loop", "steady_loops",
     "Simulation", "simulate",
 ]

@@ -47,6 +47,7 @@ from .contact import contact_matrices
 from .errors import UnknownNameError
 from .outputs import OutputMap
 from .parameters import PLANT_VARIABLES, Suspension, Vehicle
+from .track import PeriodicTrack, RandomTrack, disturbance
 from .topology import Element, Topology, bogie_7dof_topology, car_17dof_topology
 
 __all__ = ["SecondOrderSystem", "StateSpace", "LateralModel", "bogie_7dof", "car_17dof", "build_model",
@@ -210,6 +211,11 @@ class LateralModel:
         """Delay of each wheelset's track input behind the leading wheelset [s]: distance / V
         (the thesis eq. 3.15 prints V/(2b) etc., inverted)."""
         return self.wheelset_offsets / self.speed
+
+    def disturbance(self, track: PeriodicTrack | RandomTrack, t: Array) -> tuple[Array, Array]:
+        """Track inputs ``w(t), w'(t)`` of shape (nt, n_w) for all wheelsets with their delays
+        (see :func:`railmodels.track.disturbance`), ready to pass as ``d(t)`` through ``E_w, E_wd``."""
+        return disturbance(track, t, self.speed, self.wheelset_offsets)
 
     def with_speed(self, speed: float) -> LateralModel:
         """The same model at another speed [m/s]."""

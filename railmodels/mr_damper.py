@@ -32,7 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 from ._validate import check_fields, check_nonnegative, check_positive
 
 __all__ = ["MRDamperParameters", "spencer_1997", "rail_damper", "mr_parameters", "bouc_wen_rhs",
-           "bouc_wen_jacobian", "mr_force", "mr_force_gradient", "smooth_abs", "smooth_abs_error_bound"]
+           "bouc_wen_jacobian", "rhs_and_force", "mr_force", "mr_force_gradient", "smooth_abs", "smooth_abs_error_bound"]
 
 Array = NDArray[np.float64]
 
@@ -122,26 +122,26 @@ def _coeffs(u: Array, p: MRDamperParameters) -> tuple[Array, Array, Array]:
     return p.alpha_a + p.alpha_b * u, p.c0a + p.c0b * u, p.c1a + p.c1b * u
 
 
-def _ydot(s: Array, x: Array, xdot: Array, p: MRDamperParameters) -> Array:
-    y, z, u = s
-    alpha, c0, c1 = _coeffs(u, p)
-    return (alpha * z + c0 * xdot + p.k0 * (x - y)) / (c0 + c1)
-
-
 def bouc_wen_rhs(s: ArrayLike, x: ArrayLike, xdot: ArrayLike, v: ArrayLike, params: MRDamperParameters,
                  eps: float = 0.0) -> Array:
     """Right-hand side ``s' = f(s, x, x', v)``; ``s`` (3, ...) broadcasts against the inputs."""
-    s = np.asarray(s, dtype=float)
-    x, xdot, v = (np.asarray(a, dtype=float) for a in (x, xdot, v))
+    return rhs_and_force(s, x, xdot, v, params, eps)[0]
+
+
+def rhs_and_force(s: ArrayLike, x: ArrayLike, xdot: ArrayLike, v: ArrayLike, params: MRDamperParameters,
+                  eps: float = 0.0) -> tuple[Array, Array]:
+    """``(s', F)``: :func:`bouc_wen_rhs` and :func:`mr_force` sharing one evaluation of ``y'``."""
     p = params
-    y, z, u = s
-    yd = _ydot(s, x, xdot, p)
+    y, z, u = np.asarray(s, dtype=float)
+    x, xdot, v = np.asarray(x, dtype=float), np.asarray(xdot, dtype=float), np.asarray(v, dtype=float)
+    alpha, c0, c1 = _coeffs(u, p)
+    yd = (alpha * z + c0 * xdot + p.k0 * (x - y)) / (c0 + c1)
     r = xdot - yd
     ar, _ = smooth_abs(r, eps)
     az, _ = smooth_abs(z, eps)
     zd = -p.gamma * ar * z * az ** (p.n - 1) - p.beta * r * az ** p.n + p.A * r
     ud = -p.eta * (u - v)
-    return np.array(np.broadcast_arrays(yd, zd, ud))
+    return np.array(np.broadcast_arrays(yd, zd, ud)), c1 * yd + p.k1 * (x - p.x0)
 
 
 def bouc_wen_jacobian(s: ArrayLike, x: ArrayLike, xdot: ArrayLike, v: ArrayLike,
@@ -183,9 +183,7 @@ def bouc_wen_jacobian(s: ArrayLike, x: ArrayLike, xdot: ArrayLike, v: ArrayLike,
 def mr_force(s: ArrayLike, x: ArrayLike, xdot: ArrayLike, params: MRDamperParameters) -> Array:
     """Damper force ``F = c1 y' + k1 (x - x0)`` [N] (broadcasts like :func:`bouc_wen_rhs`)."""
     s = np.asarray(s, dtype=float)
-    x, xdot = np.asarray(x, dtype=float), np.asarray(xdot, dtype=float)
-    c1 = params.c1a + params.c1b * s[2]
-    return c1 * _ydot(s, x, xdot, params) + params.k1 * (x - params.x0)
+    return rhs_and_force(s, x, xdot, s[2], params)[1]
 
 
 def mr_force_gradient(s: ArrayLike, x: float, xdot: float, params: MRDamperParameters

@@ -21,9 +21,9 @@ from scipy.integrate import solve_ivp
 
 from ._validate import check_nonnegative, check_positive
 from .errors import RailModelsError
-from .mr_damper import MRDamperParameters, bouc_wen_jacobian, bouc_wen_rhs, mr_force, mr_force_gradient
+from .mr_damper import MRDamperParameters, bouc_wen_jacobian, mr_force, mr_force_gradient, rhs_and_force
 
-__all__ = ["MRSimulation", "simulate_mr", "MRLoop", "steady_loop", "steady_loops"]
+__all__ = ["MRSimulation", "simulate_mr", "simulate_mr_batch", "MRLoop", "steady_loop", "steady_loops"]
 
 Array = NDArray[np.float64]
 
@@ -48,6 +48,45 @@ class MRSimulation:
     """(nt,) dissipated energy since t[0], ``int F x' dt`` [J]"""
 
 
+def _integrate(params: MRDamperParameters, t: Array, x: Callable, xdot: Callable,
+               vfun: Callable[[float], Array], s0: Array, rtol: float) -> list[MRSimulation]:
+    """Integrate ``n_v`` independent dampers (one per entry of ``vfun(t)``) as one stacked system."""
+    t = np.asarray(t, dtype=float)
+    if t.ndim != 1 or t.size < 2 or np.any(np.diff(t) <= 0):
+        raise RailModelsError(f"t must be a 1-D increasing array with >= 2 times [s]; got shape {t.shape}")
+    n_v = s0.shape[1]
+
+    def rhs(tt: float, s: Array) -> Array:
+        S = s.reshape(4, n_v)
+        xx, xd = x(tt), xdot(tt)
+        d, F = rhs_and_force(S[:3], xx, xd, vfun(tt), params)
+        return np.concatenate([d.ravel(), F * xd])
+
+    def jac(tt: float, s: Array) -> Array:
+        S = s.reshape(4, n_v)
+        xx, xd, vv = x(tt), xdot(tt), vfun(tt)
+        J = np.zeros((4, n_v, 4, n_v))
+        for k in range(n_v):
+            J[:3, k, :3, k] = bouc_wen_jacobian(S[:3, k], xx, xd, vv[k], params)[0]
+            J[3, k, :3, k] = mr_force_gradient(S[:3, k], xx, xd, params)[0] * xd
+        return J.reshape(4 * n_v, 4 * n_v)
+
+    atol = np.repeat([1e-12, 1e-12, 1e-10, 1e-9], n_v)
+    sol = solve_ivp(rhs, (t[0], t[-1]), np.vstack([s0, np.zeros(n_v)]).ravel(), method="Radau",
+                    t_eval=t, jac=jac, rtol=rtol, atol=atol)
+    if not sol.success:
+        raise RailModelsError(f"the MR damper integration must succeed; got {sol.message!r}")
+    Y = sol.y.reshape(4, n_v, t.size)
+    xs = np.array([x(tt) for tt in t], dtype=float)
+    xds = np.array([xdot(tt) for tt in t], dtype=float)
+    vs = np.array([vfun(tt) for tt in t], dtype=float)
+    out = []
+    for k in range(n_v):
+        S = Y[:3, k].T
+        out.append(MRSimulation(t, xs, xds, vs[:, k], S, mr_force(S.T, xs, xds, params), Y[3, k]))
+    return out
+
+
 def simulate_mr(params: MRDamperParameters, t: Array, x: Callable[[float], float],
                 xdot: Callable[[float], float], v: Callable[[float], float] | float,
                 s0: Sequence[float] | None = None, rtol: float = 1e-9) -> MRSimulation:
@@ -62,33 +101,22 @@ def simulate_mr(params: MRDamperParameters, t: Array, x: Callable[[float], float
     s0 : initial ``[y, z, u]`` (default ``[0, 0, v(t0)]``)
     rtol : relative tolerance of Radau
     """
-    t = np.asarray(t, dtype=float)
-    if t.ndim != 1 or t.size < 2 or np.any(np.diff(t) <= 0):
-        raise RailModelsError(f"t must be a 1-D increasing array with >= 2 times [s]; got shape {t.shape}")
     vf = v if callable(v) else (lambda _t, _v=float(v): _v)
-    s0 = np.array([0.0, 0.0, vf(t[0])] if s0 is None else s0, dtype=float)
+    t0 = float(np.asarray(t, dtype=float).ravel()[0])
+    s0 = np.array([0.0, 0.0, vf(t0)] if s0 is None else s0, dtype=float).reshape(3, 1)
+    return _integrate(params, t, x, xdot, lambda tt: np.array([vf(tt)]), s0, rtol)[0]
 
-    def rhs(tt: float, s: Array) -> Array:
-        xx, xd = x(tt), xdot(tt)
-        d = bouc_wen_rhs(s[:3], xx, xd, vf(tt), params)
-        return np.append(d, mr_force(s[:3], xx, xd, params) * xd)
 
-    def jac(tt: float, s: Array) -> Array:
-        xx, xd = x(tt), xdot(tt)
-        J = np.zeros((4, 4))
-        J[:3, :3] = bouc_wen_jacobian(s[:3], xx, xd, vf(tt), params)[0]
-        J[3, :3] = mr_force_gradient(s[:3], xx, xd, params)[0] * xd
-        return J
-
-    sol = solve_ivp(rhs, (t[0], t[-1]), np.append(s0, 0.0), method="Radau", t_eval=t, jac=jac,
-                    rtol=rtol, atol=np.array([1e-12, 1e-12, 1e-10, 1e-9]))
-    if not sol.success:
-        raise RailModelsError(f"the MR damper integration must succeed; got {sol.message!r}")
-    S = sol.y[:3].T
-    xs = np.array([x(tt) for tt in t]) if not hasattr(x, "vectorized") else x(t)
-    xds = np.array([xdot(tt) for tt in t]) if not hasattr(xdot, "vectorized") else xdot(t)
-    vs = np.array([vf(tt) for tt in t])
-    return MRSimulation(t, xs, xds, vs, S, mr_force(S.T, xs, xds, params), sol.y[3])
+def simulate_mr_batch(params: MRDamperParameters, t: Array, x: Callable[[float], float],
+                      xdot: Callable[[float], float], voltages: Sequence[float],
+                      rtol: float = 1e-9) -> list[MRSimulation]:
+    """:func:`simulate_mr` for several constant voltages at once (vectorized over the voltages: one
+    stacked Radau integration), each from rest with ``u(0) = v``."""
+    vs = np.array([check_nonnegative("voltages", v, "V") for v in voltages], dtype=float)
+    if vs.size == 0:
+        raise RailModelsError("voltages must hold at least one voltage [V]; got an empty sequence")
+    s0 = np.vstack([np.zeros((2, vs.size)), vs])
+    return _integrate(params, t, x, xdot, lambda tt: vs, s0, rtol)
 
 
 @dataclass(frozen=True)
@@ -126,8 +154,6 @@ class MRLoop:
 
 
 class _Sine:
-    vectorized = True
-
     def __init__(self, amp: float, omega: float, derivative: bool) -> None:
         self.amp, self.omega, self.derivative = amp, omega, derivative
 
@@ -137,31 +163,43 @@ class _Sine:
         return self.amp * np.sin(self.omega * t)
 
 
-def steady_loop(params: MRDamperParameters, amplitude: float, frequency: float, voltage: float,
-                n_cycles: int = 6, n_points: int = 2001) -> MRLoop:
-    """Loop metrics on cycle ``n_cycles`` of ``x = X sin(2 pi f t)`` from rest (rail-params.md 4.4).
-
-    Parameters
-    ----------
-    amplitude : X [m];  frequency : f [Hz];  voltage : constant command voltage [V]
-    n_cycles : the cycle read (>= 2);  n_points : samples on that cycle
-    """
+def _loop_grid(amplitude: float, frequency: float, n_cycles: int, n_points: int
+               ) -> tuple[float, float, Array, Array]:
     X = check_positive("amplitude", amplitude, "m")
     f = check_positive("frequency", frequency, "Hz")
-    v = check_nonnegative("voltage", voltage, "V")
-    if int(n_cycles) < 2:
+    if int(n_cycles) != n_cycles or n_cycles < 2:
         raise RailModelsError(f"n_cycles must be an integer >= 2; got {n_cycles!r}")
-    T, om = 1.0 / f, 2 * np.pi * f
-    t_loop = (n_cycles - 1) * T + np.linspace(0.0, T, int(n_points))
-    t = np.concatenate([[0.0], t_loop])
-    sim = simulate_mr(params, t, _Sine(X, om, False), _Sine(X, om, True), v)
+    t_loop = (n_cycles - 1) / f + np.linspace(0.0, 1.0 / f, int(n_points))
+    return X, 2 * np.pi * f, t_loop, np.concatenate([[0.0], t_loop])
+
+
+def _to_loop(sim: MRSimulation, X: float, f: float) -> MRLoop:
     F = sim.force[1:]
     i = int(np.argmax(sim.xdot[1:]))
-    return MRLoop(v, X, f, t_loop, sim.x[1:], sim.xdot[1:], F, float(F.max()), float(F.min()),
-                  float(F[i]), float(sim.energy[-1] - sim.energy[1]))
+    return MRLoop(float(sim.v[0]), X, f, sim.t[1:], sim.x[1:], sim.xdot[1:], F, float(F.max()),
+                  float(F.min()), float(F[i]), float(sim.energy[-1] - sim.energy[1]))
 
 
 def steady_loops(params: MRDamperParameters, amplitude: float, frequency: float,
-                 voltages: Sequence[float], **kwargs: int) -> list[MRLoop]:
-    """:func:`steady_loop` for each voltage."""
-    return [steady_loop(params, amplitude, frequency, v, **kwargs) for v in voltages]
+                 voltages: Sequence[float], n_cycles: int = 6, n_points: int = 2001) -> list[MRLoop]:
+    """Loop metrics on cycle ``n_cycles`` of ``x = X sin(2 pi f t)`` from rest (rail-params.md 4.4),
+    one loop per constant voltage (integrated together).
+
+    Parameters
+    ----------
+    params : damper parameters
+    amplitude : X [m]
+    frequency : f [Hz]
+    voltages : constant command voltages [V]
+    n_cycles : the cycle read (>= 2)
+    n_points : samples on that cycle
+    """
+    X, om, _, t = _loop_grid(amplitude, frequency, n_cycles, n_points)
+    sims = simulate_mr_batch(params, t, _Sine(X, om, False), _Sine(X, om, True), voltages)
+    return [_to_loop(s, X, frequency) for s in sims]
+
+
+def steady_loop(params: MRDamperParameters, amplitude: float, frequency: float, voltage: float,
+                n_cycles: int = 6, n_points: int = 2001) -> MRLoop:
+    """:func:`steady_loops` for one voltage [V]."""
+    return steady_loops(params, amplitude, frequency, [voltage], n_cycles, n_points)[0]

@@ -1,0 +1,54 @@
+"""Validation of parameters and names (one check per message)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+
+from railmodels import (Inertia, RailModelsError, UnknownNameError, bogie_7dof, build_model, car_17dof,
+                        composite_car)
+
+
+def test_errors_subclass_value_error():
+    assert issubclass(RailModelsError, ValueError) and issubclass(UnknownNameError, LookupError)
+
+
+def test_non_positive_physical_parameters_are_rejected():
+    inertia = composite_car().inertia
+    with pytest.raises(RailModelsError, match=r"Inertia.m_c must be a finite positive number \[kg\]; got -1"):
+        dataclasses.replace(inertia, m_c=-1.0)
+    with pytest.raises(RailModelsError, match=r"Inertia.I_tz must be a finite positive number \[kg m\^2\]"):
+        Inertia(**{**dataclasses.asdict(inertia), "I_tz": 0.0})
+    with pytest.raises(RailModelsError, match=r"Suspension.k_sy must be a finite positive number \[N/m\]"):
+        composite_car().with_suspension(k_sy=0.0)
+    with pytest.raises(RailModelsError, match=r"Suspension.c_py must be a finite number >= 0 \[N s/m\]"):
+        composite_car().with_suspension(c_py=-5.0)
+    with pytest.raises(RailModelsError, match=r"Contact.lam must be a finite positive number"):
+        composite_car().with_contact(lam=0.0)
+    with pytest.raises(RailModelsError, match=r"speed must be a finite positive number \[m/s\]; got 0"):
+        car_17dof(speed=0.0)
+
+
+def test_plant_variables_are_validated_by_name_and_sign():
+    m = bogie_7dof()
+    with pytest.raises(UnknownNameError, match="theta keys must be among k_px, k_py, k_pz, c_px, c_py"):
+        m.state_space({"k_sy": 1e5})
+    with pytest.raises(RailModelsError, match=r"theta\['k_px'\] must be a finite positive number"):
+        m.state_space({"k_px": -1.0})
+    assert m.plant({"k_px": 2e6})["k_px"] == 2e6
+
+
+def test_unknown_names_are_rejected_with_the_valid_ones():
+    m = car_17dof()
+    with pytest.raises(UnknownNameError, match="state name must be one of y_c, theta_c"):
+        m.state_index("z_c")
+    with pytest.raises(UnknownNameError, match="output name must be '<kind>:<target>'"):
+        m.output("acc:z_c")
+    with pytest.raises(UnknownNameError, match="element must be one of"):
+        m.element_row("sy_t3_r")
+    with pytest.raises(UnknownNameError, match="variant must be one of 'passive', 'active'"):
+        car_17dof(variant="semi")
+    with pytest.raises(UnknownNameError, match="kind must be one of '7dof', '17dof'"):
+        build_model("9dof")
+    assert build_model("7dof", speed=20.0).speed == 20.0
