@@ -106,48 +106,65 @@ def _inv_sqrt(v: NDArray) -> NDArray:
     return np.where(v > 0, 1.0 / np.sqrt(np.where(v > 0, v, 1.0)), 1.0)
 
 
-def _col_absmax(M: sp.spmatrix) -> NDArray:
-    if M.shape[0] == 0 or M.nnz == 0:
-        return np.zeros(M.shape[1])
-    return np.asarray(abs(M).max(axis=0).todense()).ravel()
+class _Entries:
+    """Row and column of every stored entry of a CSC matrix, for diagonal scaling without sparse products."""
 
+    def __init__(self, M: sp.csc_matrix) -> None:
+        self.M = M
+        self.rows = M.indices
+        self.cols = np.repeat(np.arange(M.shape[1]), np.diff(M.indptr))
+        self.abs = np.abs(M.data)
 
-def _row_absmax(M: sp.spmatrix) -> NDArray:
-    if M.shape[1] == 0 or M.nnz == 0 or M.shape[0] == 0:
-        return np.zeros(M.shape[0])
-    return np.asarray(abs(M).max(axis=1).todense()).ravel()
+    def scaled(self, r: NDArray, c: NDArray) -> NDArray:
+        """``|diag(r) M diag(c)|`` entry values."""
+        return self.abs * r[self.rows] * c[self.cols]
+
+    def col_max(self, vals: NDArray) -> NDArray:
+        out = np.zeros(self.M.shape[1])
+        if vals.size:
+            np.maximum.at(out, self.cols, vals)
+        return out
+
+    def row_max(self, vals: NDArray) -> NDArray:
+        out = np.zeros(self.M.shape[0])
+        if vals.size:
+            np.maximum.at(out, self.rows, vals)
+        return out
+
+    def apply(self, r: NDArray, c: NDArray, factor: float = 1.0) -> sp.csc_matrix:
+        """``factor · diag(r) M diag(c)`` with the same sparsity pattern (so backends can reuse it)."""
+        data = self.M.data * (factor * r[self.rows] * c[self.cols])
+        return sp.csc_matrix((data, self.M.indices, self.M.indptr), shape=self.M.shape)
 
 
 def scale_qp(qp: QPData, scale: NDArray, shift: NDArray, auto: bool = True, iterations: int = 10) -> ScaledQP:
-    """Apply user scale/shift and (optionally) Ruiz equilibration to a QP."""
-    H, Aeq, Ain = qp.H, qp.Aeq, qp.Aineq
+    """Apply user scale/shift and (optionally) Ruiz equilibration to a QP.
+
+    Ruiz stops early once every factor rounds to 1 (typically after 3–6 sweeps).
+    """
+    H, Aeq, Ain = (_Entries(sp.csc_matrix(M)) for M in (qp.H, qp.Aeq, qp.Aineq))
     d = scale.copy()
-    e_eq, e_in = np.ones(Aeq.shape[0]), np.ones(Ain.shape[0])
+    e_eq, e_in = np.ones(qp.Aeq.shape[0]), np.ones(qp.Aineq.shape[0])
     if auto:
         for _ in range(iterations):
-            Dm = sp.diags(d)
-            Hs = Dm @ H @ Dm
-            Es, Is = sp.diags(e_eq) @ Aeq @ Dm, sp.diags(e_in) @ Ain @ Dm
             # bounds are scaled with their variable (lb / d), so they do not enter the column norms
-            col = np.maximum(_col_absmax(Hs), np.maximum(_col_absmax(Es), _col_absmax(Is)))
-            factors = [_pow2(_inv_sqrt(v)) for v in (col, _row_absmax(Es), _row_absmax(Is))]
+            hv, ev, iv = H.scaled(d, d), Aeq.scaled(e_eq, d), Ain.scaled(e_in, d)
+            col = np.maximum(H.col_max(hv), np.maximum(Aeq.col_max(ev), Ain.col_max(iv)))
+            factors = [_pow2(_inv_sqrt(v)) for v in (col, Aeq.row_max(ev), Ain.row_max(iv))]
             if all(np.all(f == 1.0) for f in factors):
                 break
             d, e_eq, e_in = d * factors[0], e_eq * factors[1], e_in * factors[2]
-    Dm = sp.diags(d)
-    Hs = (Dm @ H @ Dm).tocsc()
-    fs = d * (H @ shift + qp.f)
-    c0 = qp.c0 + float(qp.f @ shift + 0.5 * shift @ (H @ shift)) if np.any(shift) else qp.c0
+    fs = d * (qp.H @ shift + qp.f)
+    c0 = qp.c0 + float(qp.f @ shift + 0.5 * shift @ (qp.H @ shift)) if np.any(shift) else qp.c0
     sigma = 1.0
     if auto:
-        typical = max(float(np.mean(_col_absmax(Hs))) if Hs.nnz else 0.0, float(np.max(np.abs(fs), initial=0)))
+        hv = H.scaled(d, d)
+        typical = max(float(np.mean(H.col_max(hv))) if hv.size else 0.0, float(np.max(np.abs(fs), initial=0)))
         sigma = float(_pow2(np.clip(1.0 / typical, 1e-6, 1e6))) if typical > 0 else 1.0
-    Aeq_s = (sp.diags(e_eq) @ Aeq @ Dm).tocsc()
-    Ain_s = (sp.diags(e_in) @ Ain @ Dm).tocsc()
     scaled = QPData(
-        H=(sigma * Hs).tocsc(), f=sigma * fs, c0=sigma * c0,
-        Aeq=Aeq_s, beq=e_eq * (qp.beq - Aeq @ shift),
-        Aineq=Ain_s, bineq=e_in * (qp.bineq - Ain @ shift),
+        H=H.apply(d, d, sigma), f=sigma * fs, c0=sigma * c0,
+        Aeq=Aeq.apply(e_eq, d), beq=e_eq * (qp.beq - qp.Aeq @ shift),
+        Aineq=Ain.apply(e_in, d), bineq=e_in * (qp.bineq - qp.Aineq @ shift),
         lb=(qp.lb - shift) / d, ub=(qp.ub - shift) / d,
         eq_groups=qp.eq_groups, ineq_groups=qp.ineq_groups, infeasible=qp.infeasible)
     return ScaledQP(scaled, d, shift, e_eq, e_in, sigma)
