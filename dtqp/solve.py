@@ -2,7 +2,9 @@
 
 The default backend is chosen by problem class from measurements on the benchmark in ``benchmarks/``:
 the direct sparse KKT solve for equality-constrained problems, PIQP (when installed) else Clarabel when
-there are inequalities or bounds. Every solve is checked for convexity first (a problem whose Hessian is not
+there are inequalities or bounds, Clarabel for linear programs. When the default backend does not reach an
+optimum, the solve is repeated once with Clarabel and the result's message says so (a named ``solver`` is
+never replaced). Every solve is checked for convexity first (a problem whose Hessian is not
 PSD on the feasible subspace raises :class:`~dtqp.errors.NonConvexError`) and certified afterwards on the
 unscaled QP.
 """
@@ -34,11 +36,22 @@ logger.addHandler(logging.NullHandler())
 CERTIFICATE_TOL = 1e-6
 
 
+#: Backend tried when the default one does not reach an optimum (robust interior point).
+FALLBACK_SOLVER = "clarabel"
+
+
 def default_solver(transcription: Transcription) -> str:
-    """The backend :func:`solve` uses when none is named (see the module docstring)."""
-    if not transcription.qp.has_inequalities:
+    """The backend :func:`solve` uses when none is named (see the module docstring).
+
+    Linear programs (zero Hessian) go to Clarabel: PIQP's proximal method stalled on the degenerate LP
+    bryson-ho-116 at nt = 1000 (max_iterations), Clarabel solves it in 20-odd iterations.
+    """
+    qp = transcription.qp
+    if not qp.has_inequalities:
         return "kkt"
-    return "piqp" if "piqp" in available_backends() else "clarabel"
+    if qp.H.nnz == 0 or not np.any(qp.H.data):
+        return FALLBACK_SOLVER
+    return "piqp" if "piqp" in available_backends() else FALLBACK_SOLVER
 
 
 def _options(options: SolverOptions | Mapping[str, Any] | None) -> SolverOptions:
@@ -122,6 +135,12 @@ def solve(problem: LQProblem | Transcription, nt: int | None = 100, defects: str
         warm = WarmStart(scaled.scale_point(warm_start.z))
     timings["setup"] = time.perf_counter() - t0
     result: BackendResult = backend.solve(scaled.qp, opts, warm)
+    if solver is None and not result.status.is_optimal and name != FALLBACK_SOLVER:
+        first = f"default backend {name} returned {result.status.value}; fell back to {FALLBACK_SOLVER}"
+        logger.info("dtqp: %s", first)
+        name = FALLBACK_SOLVER
+        result = tr.backend(name).solve(scaled.qp, opts, None)
+        result.message = "; ".join(filter(None, [first, result.message]))
     timings["solve"] = result.solve_time
     if result.z is None or not np.all(np.isfinite(result.z)):
         status = result.status if result.status is not Status.OPTIMAL else Status.NUMERICAL_ERROR
