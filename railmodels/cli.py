@@ -117,7 +117,7 @@ def _configure_passive(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration", type=float, default=5.0, help="simulated time [s] (5)")
     p.add_argument("--dt", type=float, default=2e-3, help="time step [s] (0.002)")
     p.add_argument("--track", default="periodic",
-                   help="'periodic' (thesis eqs. 3.12-3.13 defaults) or a spectrum name (ore-high, fra-5, ...)")
+                   help="'periodic' (thesis eqs. 3.12-3.13, defaults) or a spectrum name (ore-high, fra-5)")
     p.add_argument("--seed", type=int, default=0, help="seed of a random track (0)")
     p.add_argument("--no-plot", action="store_true", help="do not write passive.png")
 

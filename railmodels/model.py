@@ -217,6 +217,15 @@ class LateralModel:
         (see :func:`railmodels.track.disturbance`), ready to pass as ``d(t)`` through ``E_w, E_wd``."""
         return disturbance(track, t, self.speed, self.wheelset_offsets)
 
+    def state_disturbance(self, track: PeriodicTrack | RandomTrack, t: Array) -> Array:
+        """(nt, n_states) ``d(t) = E_w w(t) + E_wd w'(t)``, the affine term of ``xi' = A xi + B u + d(t)``
+        (independent of the suspension plant variables)."""
+        w, wd = self.disturbance(track, t)
+        _, _, F_w, F_wd = self._contact
+        _, Ew, Ewd = self._first_order(np.zeros((self.n_dof, self.n_dof)), np.zeros((self.n_dof, self.n_dof)),
+                                       F_w, F_wd)[:3]
+        return w @ Ew.T + wd @ Ewd.T
+
     def with_speed(self, speed: float) -> LateralModel:
         """The same model at another speed [m/s]."""
         return LateralModel(self.kind, self.topology, self.vehicle, speed, self.variant)
@@ -314,6 +323,11 @@ class LateralModel:
     def damper_velocity_map(self) -> Array:
         """(n_controls, n_states): relative velocity ``v_s = R_s xi`` across each slot [m/s]."""
         return np.hstack([np.zeros((self.n_controls, self.n_dof)), self._F_u.T])
+
+    def damper_displacement_map(self) -> Array:
+        """(n_controls, n_states): relative displacement ``x_s = P_s xi`` across each slot [m] (the
+        piston displacement of an MR damper placed there; its velocity is :meth:`damper_velocity_map`)."""
+        return np.hstack([self._F_u.T, np.zeros((self.n_controls, self.n_dof))])
 
     def damper_directions(self) -> Array:
         """(n_dof, n_controls): generalized-force direction of a unit force pushing each slot apart

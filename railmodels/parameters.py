@@ -13,8 +13,11 @@ wheelset end), secondary elements per side (two per bogie). Creep coefficients a
 stored by meaning (lateral ``f11``, longitudinal ``f33``, the Garg & Dukkipati numbering used by the
 thesis), see rail-params.md section 1.1.
 
-Provenance tags in the field docstrings follow ``shared/reference/rail-params.md``: [V] read in a
-retrieved source, [D] derived from [V] inputs, [R] recalled and not verified, [A] an assumption of this
+Each field docstring ends with the source of the built-in values (see :mod:`railmodels.vehicles`):
+``A`` / ``B`` = rail-params.md Set A (Huo & Dai 2019) / Set B (MPE 2019), used by the ``composite`` car;
+``D`` = DYTSI Cooperrider (section 2.4) with its variable name, used by the ``cooperrider`` vehicle;
+``R 3.2`` = the linear contact derived from the DYTSI wheel/rail table. Provenance tags follow
+rail-params.md: [V] read in a retrieved source, [D] derived, [R] recalled, [A] an assumption of this
 package (no source gives the value).
 """
 
@@ -49,21 +52,21 @@ class Inertia:
     """Masses and inertias of the rigid bodies (car body, one bogie frame, one wheelset)."""
 
     m_c: float = _f("kg")
-    """car body mass [kg]"""
+    """car body mass [kg] (A; D)"""
     I_cx: float = _f("kg m^2")
-    """car body roll inertia about its c.o.g. [kg m^2]"""
+    """car body roll inertia about its c.o.g. [kg m^2] (A; D)"""
     I_cz: float = _f("kg m^2")
-    """car body yaw inertia about its c.o.g. [kg m^2]"""
+    """car body yaw inertia about its c.o.g. [kg m^2] (A; D)"""
     m_t: float = _f("kg")
-    """bogie frame (truck) mass [kg]"""
+    """bogie frame (truck) mass [kg] (A; D)"""
     I_tx: float = _f("kg m^2")
-    """bogie frame roll inertia [kg m^2]"""
+    """bogie frame roll inertia [kg m^2] (A; D)"""
     I_tz: float = _f("kg m^2")
-    """bogie frame yaw inertia [kg m^2]"""
+    """bogie frame yaw inertia [kg m^2] (A; D)"""
     m_w: float = _f("kg")
-    """wheelset mass [kg]"""
+    """wheelset mass [kg] (A; D)"""
     I_wz: float = _f("kg m^2")
-    """wheelset yaw inertia [kg m^2]"""
+    """wheelset yaw inertia [kg m^2] (A; D)"""
 
     def __post_init__(self) -> None:
         check_fields(self, positive=[f.name for f in dataclasses.fields(self)])
@@ -74,21 +77,21 @@ class Geometry:
     """Lengths and heights of the suspension layout (see the module docstring for signs)."""
 
     b: float = _f("m")
-    """half wheelbase (bogie c.o.g. to wheelset axle) [m]"""
+    """half wheelbase (bogie c.o.g. to wheelset axle) [m] (A = B; D u2)"""
     l: float = _f("m")  # noqa: E741 - the thesis symbol
-    """half bogie-centre spacing (car c.o.g. to bogie pivot, thesis l = l_s) [m]"""
+    """half bogie-centre spacing (car c.o.g. to bogie pivot, thesis l = l_s) [m] (A = B; D u1)"""
     d_p: float = _f("m")
-    """half lateral spacing of the primary springs [m]"""
+    """half lateral spacing of the primary springs [m] (B; D s1)"""
     d_s: float = _f("m")
-    """half lateral spacing of the secondary (vertical and lateral) springs [m]"""
+    """half lateral spacing of the secondary (vertical and lateral) springs [m] (B; D s3)"""
     h_cs: float = _f("m")
-    """car body c.o.g. above the secondary suspension plane [m]"""
+    """car body c.o.g. above the secondary suspension plane [m] (B; D h2 - s2)"""
     h_ts: float = _f("m")
-    """secondary suspension plane above the bogie-frame c.o.g. [m]"""
+    """secondary suspension plane above the bogie-frame c.o.g. [m] (B; D s2)"""
     h_tp: float = _f("m")
-    """primary suspension plane (axle height) below the bogie-frame c.o.g. [m]"""
+    """primary suspension plane (axle height) below the bogie-frame c.o.g. [m] (B h_tw; D h1)"""
     d_sx: float | None = field(default=None, metadata={"unit": "m"})
-    """half lateral spacing of the secondary longitudinal elements; ``None`` means ``d_s`` [m]"""
+    """half spacing of the secondary longitudinal elements, ``None``: ``d_s`` [m] (A/B: None; D: k6 arm)"""
 
     def __post_init__(self) -> None:
         check_fields(self, positive=["b", "l", "d_p", "d_s"], finite=["h_cs", "h_ts", "h_tp"])
@@ -113,29 +116,29 @@ class Suspension:
     """Primary (per axle box) and secondary (per side) stiffness and damping coefficients."""
 
     k_px: float = _f("N/m")
-    """primary longitudinal stiffness per axle box [N/m]"""
+    """primary longitudinal stiffness per axle box [N/m] (A; D k2)"""
     k_py: float = _f("N/m")
-    """primary lateral stiffness per axle box [N/m]"""
+    """primary lateral stiffness per axle box [N/m] (A; D k1)"""
     k_pz: float = _f("N/m")
-    """primary vertical stiffness per axle box [N/m]"""
+    """primary vertical stiffness per axle box [N/m] (A; D k3)"""
     k_sx: float = _f("N/m")
-    """secondary longitudinal stiffness per side [N/m]"""
+    """secondary longitudinal stiffness per side [N/m] (A; D k6)"""
     k_sy: float = _f("N/m")
-    """secondary lateral stiffness per side [N/m]"""
+    """secondary lateral stiffness per side [N/m] (A; D k4)"""
     k_sz: float = _f("N/m")
-    """secondary vertical stiffness per side [N/m]"""
+    """secondary vertical stiffness per side [N/m] (A; D k5)"""
     c_px: float = _f("N s/m")
-    """primary longitudinal damping per axle box [N s/m]"""
+    """primary longitudinal damping per axle box [N s/m] (none given: 0 [A]; D D5 = 0)"""
     c_py: float = _f("N s/m")
-    """primary lateral damping per axle box [N s/m]"""
+    """primary lateral damping per axle box [N s/m] (B; D D4 = 0)"""
     c_pz: float = _f("N s/m")
-    """primary vertical damping per axle box [N s/m]"""
+    """primary vertical damping per axle box [N s/m] (A; D D3 = 0)"""
     c_sx: float = _f("N s/m")
-    """secondary longitudinal (yaw) damping per side [N s/m]"""
+    """secondary longitudinal (yaw) damping per side [N s/m] (none given: 0 [A]; D D6)"""
     c_sy: float = _f("N s/m")
-    """secondary lateral damping per side [N s/m]"""
+    """secondary lateral damping per side [N s/m] (A; D D2)"""
     c_sz: float = _f("N s/m")
-    """secondary vertical damping per side [N s/m]"""
+    """secondary vertical damping per side [N s/m] (A; D D1)"""
 
     def __post_init__(self) -> None:
         names = [f.name for f in dataclasses.fields(self)]
@@ -152,17 +155,17 @@ class Contact:
     """Linear wheel-rail contact: conical-wheel geometry and Kalker linear creep coefficients."""
 
     f11: float = _f("N")
-    """lateral creep coefficient per wheel (Kalker G a b C22) [N]"""
+    """lateral creep coefficient per wheel (Kalker G a b C22) [N] (R 3.2 scaled to the wheel load; D 3.2)"""
     f33: float = _f("N")
-    """longitudinal creep coefficient per wheel (Kalker G a b C11) [N]"""
+    """longitudinal creep coefficient per wheel (Kalker G a b C11) [N] (R 3.2 scaled; D 3.2)"""
     lam: float = _f("1")
-    """effective conicity lambda [-]"""
+    """effective conicity lambda [-] (R 3.2 at 3 mm, both)"""
     r0: float = _f("m")
-    """centred wheel rolling radius [m]"""
+    """centred wheel rolling radius [m] (A; D)"""
     a: float = _f("m")
-    """half distance between the wheel-rail contact points [m]"""
+    """half distance between the wheel-rail contact points [m] (B; D)"""
     axle_load: float = _f("N")
-    """static vertical load per wheelset (both wheels) W [N]"""
+    """static vertical load per wheelset (both wheels) W [N] (composite: g(m_c/4 + m_t/2 + m_w); D 3.2)"""
     sigma: float | None = field(default=None, metadata={"unit": "1"})
     """wheelset roll coefficient, roll = sigma*y/a; ``None`` derives a*lam/(a - r0*lam) [-]"""
 

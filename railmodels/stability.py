@@ -60,13 +60,16 @@ def modes(model: LateralModel, theta: Theta = None) -> Modes:
     return Modes(s, zeta, np.abs(s.imag) / (2 * np.pi), shapes, tuple(model.dof_names[k] for k in j))
 
 
-def _growth(model: LateralModel, theta: Theta) -> tuple[float, float]:
-    s = np.linalg.eigvals(model.state_space(theta).A)
+def _growth_of(s: NDArray[np.complex128]) -> tuple[float, float]:
     osc = s[np.abs(s.imag) > _OSC]
     if osc.size == 0:
         return -np.inf, 0.0
     i = int(np.argmax(osc.real))
     return float(osc[i].real), float(abs(osc[i].imag) / (2 * np.pi))
+
+
+def _growth(model: LateralModel, theta: Theta) -> tuple[float, float]:
+    return _growth_of(np.linalg.eigvals(model.state_space(theta).A))
 
 
 @dataclass(frozen=True)
@@ -90,9 +93,8 @@ def speed_sweep(model: LateralModel, speeds: NDArray[np.float64], theta: Theta =
         raise RailModelsError(f"speeds must be a non-empty 1-D array of positive speeds [m/s]; got {speeds!r}")
     mr, zeta, freq = [], [], []
     for V in speeds:
-        m = model.with_speed(V)
-        g, f = _growth(m, theta)
-        md = modes(m, theta)
+        md = modes(model.with_speed(V), theta)
+        g, f = _growth_of(md.eigenvalues)
         mr.append(g)
         freq.append(f)
         zeta.append(md.damping_ratios[md.least_damped()])

@@ -96,6 +96,20 @@ def test_actuator_pushes_bodies_apart_and_reverses_with_input():
     # virtual power of a unit slot force equals the slot's relative velocity
     R = m17.damper_velocity_map()
     assert np.allclose(R[:, m17.n_dof:], F17.T) and np.allclose(R[:, :m17.n_dof], 0)
+    P = m17.damper_displacement_map()
+    for s, name in enumerate(m17.control_names):
+        assert np.allclose(P[s], m17.output(f"defl:{name}").C)
+        assert np.allclose(R[s], m17.output(f"defl_rate:{name}").C)
+
+
+def test_state_disturbance_is_the_affine_term_of_the_state_equation():
+    from railmodels import PeriodicTrack
+
+    m = car_17dof()
+    t = np.linspace(0.0, 1.0, 51)
+    w, wd = m.disturbance(PeriodicTrack(), t)
+    ss = m.state_space({"k_sy": 3e5})
+    assert np.allclose(m.state_disturbance(PeriodicTrack(), t), w @ ss.E_w.T + wd @ ss.E_wd.T)
 
 
 def test_active_variant_removes_the_slot_dampers():
