@@ -75,7 +75,7 @@ for _q in (CompositeEuler(), CompositeTrapezoid(), CompositeHermiteSimpson()):
 #: The quadrature DTQP pairs with each defect method when none is given.
 DEFAULT_PAIRING = {"forward-euler": "composite-euler", "trapezoidal": "composite-trapezoid",
                    "hermite-simpson": "composite-hermite-simpson", "rk4": "composite-hermite-simpson",
-                   "zero-order-hold": "composite-trapezoid"}
+                   "zero-order-hold": "composite-euler"}
 
 
 def quadrature(name: str | Quadrature) -> Quadrature:

@@ -127,6 +127,10 @@ class Transcription:
         self.method = defect_method(defects)
         self.quadrature = _resolve_quadrature(quadrature, self.method)
         self.method.check(problem)
+        if self.method.midpoint_controls and self.quadrature.weights(np.array([0.0, 1.0]))[1] is None:
+            raise ValidationError(
+                f"quadrature must sample interval midpoints for defects {self.method.name!r}, whose midpoint "
+                f"controls a node-only quadrature leaves uncharged; got {self.quadrature.name!r} (use 'CQHS')")
         self.t = make_mesh(mesh, problem.t0, problem.tf, nt)
         self.layout = Layout.build(self.t.size, problem.n_states, problem.n_controls, problem.n_params,
                                    self.method.midpoint_controls, ordering)

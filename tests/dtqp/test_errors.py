@@ -60,6 +60,8 @@ CASES = [
     (lambda: dtqp.solve(make(), nt=1), ValidationError, "nt must be an integer of at least 2; got 1"),
     (lambda: dtqp.solve(make(), nt=10, defects="XX"), UnknownNameError, "defects must be one of"),
     (lambda: dtqp.solve(make(), nt=10, quadrature="XX"), UnknownNameError, "quadrature must be one of"),
+    (lambda: dtqp.solve(make(), nt=10, defects="HS", quadrature="CTR"), ValidationError,
+     "quadrature must sample interval midpoints for defects 'hermite-simpson'"),
     (lambda: dtqp.solve(make(), nt=10, mesh="XX"), UnknownNameError, "mesh must be one of"),
     (lambda: dtqp.solve(make(), mesh=[0, 0.5, 0.4, 1]), ValidationError, "mesh points must increase strictly"),
     (lambda: dtqp.solve(make(), mesh=[0, 0.5, 2]), ValidationError, "mesh points must start at t0=0 and end at tf=1"),

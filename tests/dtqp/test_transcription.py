@@ -75,8 +75,10 @@ def _reference(prob, tr, z):
     return J, np.concatenate(defects)
 
 
-@pytest.mark.parametrize("defects", ["EF", "TR", "HS", "RK4"])
-@pytest.mark.parametrize("quadrature", ["CEF", "CTR", "CQHS"])
+PAIRS = [(d, q) for d in ("EF", "TR") for q in ("CEF", "CTR", "CQHS")] + [("HS", "CQHS"), ("RK4", "CQHS")]
+
+
+@pytest.mark.parametrize("defects, quadrature", PAIRS)
 @pytest.mark.parametrize("ordering", ["blocked", "interleaved"])
 def test_vectorized_assembly_matches_pointwise_reference(rng, defects, quadrature, ordering):
     prob = _problem(rng)
