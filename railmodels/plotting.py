@@ -47,7 +47,7 @@ def plot_mr_loops(loops: Sequence[MRLoop], path: str | Path | None = None) -> An
         ax[0].plot(lp.t - lp.t[0], lp.force, label=lab)
         ax[1].plot(1e3 * lp.x, lp.force, label=lab)
         ax[2].plot(lp.xdot, lp.force, label=lab)
-    for a, xl in zip(ax, ("time in cycle [s]", "displacement [mm]", "velocity [m/s]")):
+    for a, xl in zip(ax, ("time in cycle [s]", "displacement [mm]", "velocity [m/s]"), strict=True):
         a.set_xlabel(xl)
         a.set_ylabel("force [N]")
         a.grid(True, alpha=0.3)
@@ -60,7 +60,7 @@ def plot_mr_loops(loops: Sequence[MRLoop], path: str | Path | None = None) -> An
 def plot_time_histories(sim: Simulation, outputs: Sequence[str], path: str | Path | None = None) -> Any:
     """One panel per output name (see :meth:`LateralModel.output`) against time."""
     fig, ax = _figure(len(outputs), width=4.0 * len(outputs))
-    for a, name in zip(ax, outputs):
+    for a, name in zip(ax, outputs, strict=True):
         a.plot(sim.t, sim.output(name))
         a.set_xlabel("time [s]")
         a.set_title(name, fontsize=9)

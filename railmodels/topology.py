@@ -121,7 +121,7 @@ class Topology:
 
 def _primary(truck: Body, wheelsets: tuple[Body, Body], g: Geometry) -> list[Element]:
     out = []
-    for ws, xb in zip(wheelsets, (g.b, -g.b)):
+    for ws, xb in zip(wheelsets, (g.b, -g.b), strict=True):
         for axis in "xyz":
             for side, s in _SIDES:
                 out.append(Element(f"p{axis}_{ws.name}_{side}", truck, (xb, s * g.d_p, -g.h_tp),

@@ -95,3 +95,11 @@ def test_example_passive_stability(tmp_path, capsys):
     _load("rail_passive_stability").main(["--out", str(tmp_path), "--duration", "1"])
     assert (tmp_path / "rail_passive.png").exists() and (tmp_path / "rail_stability_map.png").exists()
     assert "critical speed 107.0" in capsys.readouterr().out
+
+
+def test_docs_code_block_runs():
+    text = (Path(__file__).resolve().parents[2] / "docs" / "railmodels.md").read_text()
+    block = text.split("```python\n", 1)[1].split("```", 1)[0]
+    namespace: dict = {}
+    exec(compile(block, "docs/railmodels.md", "exec"), namespace)
+    assert namespace["crit"].found and namespace["data"].C.shape[1] == namespace["model"].n_states

@@ -36,7 +36,7 @@ def test_closed_form_and_quadrature_band_variances_agree(name):
 
     s = track_spectrum(name)
     for comp in ("alignment", "vertical", "crosslevel"):
-        q, _ = quad(lambda O: float(s.psd(comp, O)), *BAND, epsrel=1e-12, limit=200)
+        q, _ = quad(lambda O, c=comp: float(s.psd(c, O)), *BAND, epsrel=1e-12, limit=200)
         assert s.band_variance(comp, *BAND) == pytest.approx(q, rel=1e-9)
 
 
