@@ -87,15 +87,18 @@ def kkt_residuals(qp: QPData, z: NDArray, y_eq: NDArray, y_ineq: NDArray, mu: ND
     return float(primal), float(dual), float(gap)
 
 
-def _stage_blocks(tr: Transcription) -> tuple[NDArray, NDArray]:
-    """Symmetrized per-sample Hessian blocks over (u, x, p) and the Mayer block over (x0, xf, u0, uf, p)."""
+def _stage_blocks(tr: Transcription, constant_only: bool) -> tuple[NDArray, NDArray]:
+    """Symmetrized per-sample Hessian blocks over (u, x, p) and the Mayer block over (x0, xf, u0, uf, p).
+
+    With constant weights every sample has the same block, so one is formed (``constant_only``).
+    """
     prob = tr.problem
     nu, nx, n_p = prob.n_controls, prob.n_states, prob.n_params
     offsets = {"u": 0, "x": nu, "p": nu + nx}
     times = [tr.t]
     if tr.quadrature.weights(tr.t)[1] is not None:
         times.append(tr.tm)
-    t_all = np.concatenate(times)
+    t_all = tr.t[:1] if constant_only else np.concatenate(times)
     S = np.zeros((t_all.size, nu + nx + n_p, nu + nx + n_p))
     for term in prob.lagrange:
         if "1" in (term.left, term.right):
@@ -127,7 +130,7 @@ def _psd_margin(blocks: NDArray) -> float:
 
 def check_convexity(tr: Transcription, tol: float = 1e-10) -> Convexity:
     """Decide whether the transcribed Hessian is PSD on the feasible subspace (see the module docstring)."""
-    S, Mb = _stage_blocks(tr)
+    S, Mb = _stage_blocks(tr, constant_only=all(t.matrix.is_constant for t in tr.problem.lagrange))
     stage_min = min(_psd_margin(S), _psd_margin(Mb[None]))
     if stage_min >= -tol:
         return Convexity(True, "stage blocks PSD", stage_min)

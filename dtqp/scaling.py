@@ -107,29 +107,35 @@ def _inv_sqrt(v: NDArray) -> NDArray:
 
 
 class _Entries:
-    """Row and column of every stored entry of a CSC matrix, for diagonal scaling without sparse products."""
+    """A CSC matrix's entries with their rows and columns, kept in column order and in row order, so that
+    diagonal scaling and the per-column / per-row maxima of Ruiz are plain array passes (``reduceat``)."""
 
     def __init__(self, M: sp.csc_matrix) -> None:
         self.M = M
         self.rows = M.indices
         self.cols = np.repeat(np.arange(M.shape[1]), np.diff(M.indptr))
         self.abs = np.abs(M.data)
+        R = M.tocsr()
+        self._row_order = (np.repeat(np.arange(M.shape[0]), np.diff(R.indptr)), R.indices, np.abs(R.data))
+        self._row_indptr = R.indptr
 
-    def scaled(self, r: NDArray, c: NDArray) -> NDArray:
-        """``|diag(r) M diag(c)|`` entry values."""
-        return self.abs * r[self.rows] * c[self.cols]
-
-    def col_max(self, vals: NDArray) -> NDArray:
-        out = np.zeros(self.M.shape[1])
+    @staticmethod
+    def _segment_max(vals: NDArray, starts: NDArray, counts: NDArray) -> NDArray:
+        out = np.zeros(starts.size)
+        nonempty = counts > 0
         if vals.size:
-            np.maximum.at(out, self.cols, vals)
+            out[nonempty] = np.maximum.reduceat(vals, starts[nonempty])
         return out
 
-    def row_max(self, vals: NDArray) -> NDArray:
-        out = np.zeros(self.M.shape[0])
-        if vals.size:
-            np.maximum.at(out, self.rows, vals)
-        return out
+    def col_max(self, r: NDArray, c: NDArray) -> NDArray:
+        """Per-column max of ``|diag(r) M diag(c)|``."""
+        vals = self.abs * r[self.rows] * c[self.cols]
+        return self._segment_max(vals, self.M.indptr[:-1], np.diff(self.M.indptr))
+
+    def row_max(self, r: NDArray, c: NDArray) -> NDArray:
+        """Per-row max of ``|diag(r) M diag(c)|``."""
+        rows, cols, vals = self._row_order
+        return self._segment_max(vals * r[rows] * c[cols], self._row_indptr[:-1], np.diff(self._row_indptr))
 
     def apply(self, r: NDArray, c: NDArray, factor: float = 1.0) -> sp.csc_matrix:
         """``factor · diag(r) M diag(c)`` with the same sparsity pattern (so backends can reuse it)."""
@@ -148,9 +154,8 @@ def scale_qp(qp: QPData, scale: NDArray, shift: NDArray, auto: bool = True, iter
     if auto:
         for _ in range(iterations):
             # bounds are scaled with their variable (lb / d), so they do not enter the column norms
-            hv, ev, iv = H.scaled(d, d), Aeq.scaled(e_eq, d), Ain.scaled(e_in, d)
-            col = np.maximum(H.col_max(hv), np.maximum(Aeq.col_max(ev), Ain.col_max(iv)))
-            factors = [_pow2(_inv_sqrt(v)) for v in (col, Aeq.row_max(ev), Ain.row_max(iv))]
+            col = np.maximum(H.col_max(d, d), np.maximum(Aeq.col_max(e_eq, d), Ain.col_max(e_in, d)))
+            factors = [_pow2(_inv_sqrt(v)) for v in (col, Aeq.row_max(e_eq, d), Ain.row_max(e_in, d))]
             if all(np.all(f == 1.0) for f in factors):
                 break
             d, e_eq, e_in = d * factors[0], e_eq * factors[1], e_in * factors[2]
@@ -158,8 +163,7 @@ def scale_qp(qp: QPData, scale: NDArray, shift: NDArray, auto: bool = True, iter
     c0 = qp.c0 + float(qp.f @ shift + 0.5 * shift @ (qp.H @ shift)) if np.any(shift) else qp.c0
     sigma = 1.0
     if auto:
-        hv = H.scaled(d, d)
-        typical = max(float(np.mean(H.col_max(hv))) if hv.size else 0.0, float(np.max(np.abs(fs), initial=0)))
+        typical = max(float(np.mean(H.col_max(d, d))) if H.abs.size else 0.0, float(np.max(np.abs(fs), initial=0)))
         sigma = float(_pow2(np.clip(1.0 / typical, 1e-6, 1e6))) if typical > 0 else 1.0
     scaled = QPData(
         H=H.apply(d, d, sigma), f=sigma * fs, c0=sigma * c0,
