@@ -13,8 +13,18 @@ from .contact import klingel_wavelength, rigid_bogie_wavelength
 from .errors import RailModelsError, UnknownNameError
 from .indices import IndexData, PerformanceIndex, index_derivatives, index_terms, thesis_index
 from .model import LateralModel, SecondOrderSystem, StateSpace, bogie_7dof, build_model, car_17dof
-from .mr_damper import (MRDamperParameters, bouc_wen_jacobian, bouc_wen_rhs, mr_force, mr_force_gradient,
-                        mr_parameters, rail_damper, smooth_abs, smooth_abs_error_bound, spencer_1997)
+from .mr_damper import (
+                        MRDamperParameters,
+                        bouc_wen_jacobian,
+                        bouc_wen_rhs,
+                        mr_force,
+                        mr_force_gradient,
+                        mr_parameters,
+                        rail_damper,
+                        smooth_abs,
+                        smooth_abs_error_bound,
+                        spencer_1997,
+)
 from .mr_loops import MRLoop, MRSimulation, simulate_mr, simulate_mr_batch, steady_loop, steady_loops
 from .outputs import OutputMap, stack_outputs
 from .parameters import PLANT_VARIABLES, Contact, Geometry, Inertia, Suspension, Vehicle
@@ -22,8 +32,13 @@ from .simulate import Simulation, simulate
 from .spectra import SPECTRA, TrackSpectrum, track_spectrum
 from .stability import CriticalSpeed, Modes, SpeedSweep, critical_speed, modes, speed_sweep
 from .track import PeriodicTrack, RandomTrack, disturbance, random_track
-from .vehicles import (STUDY_SPEED, THESIS_REFERENCE_SECONDARY, composite_car, cooperrider_vehicle,
-                       default_vehicle)
+from .vehicles import (
+                        STUDY_SPEED,
+                        THESIS_REFERENCE_SECONDARY,
+                        composite_car,
+                        cooperrider_vehicle,
+                        default_vehicle,
+)
 
 __all__ = [
     "RailModelsError", "UnknownNameError",

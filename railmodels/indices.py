@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.integrate import trapezoid
 
 from ._validate import check_choice
 from .model import LateralModel, Theta
@@ -79,7 +80,7 @@ class PerformanceIndex:
     def evaluate(self, t: Array, X: Array, U: Array | None = None, W: Array | None = None,
                  Wd: Array | None = None) -> float:
         """``J`` by the trapezoidal rule on the time grid ``t`` (nt,)."""
-        return float(np.trapezoid(self.integrand(X, U, W, Wd), t))
+        return float(trapezoid(self.integrand(X, U, W, Wd), t))
 
 
 def index_terms(model: LateralModel, name: str, body: str = "acceleration") -> tuple[tuple[str, float], ...]:

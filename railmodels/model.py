@@ -47,8 +47,8 @@ from .contact import contact_matrices
 from .errors import UnknownNameError
 from .outputs import OutputMap
 from .parameters import PLANT_VARIABLES, Suspension, Vehicle
-from .track import PeriodicTrack, RandomTrack, disturbance
 from .topology import Element, Topology, bogie_7dof_topology, car_17dof_topology
+from .track import PeriodicTrack, RandomTrack, disturbance
 
 __all__ = ["SecondOrderSystem", "StateSpace", "LateralModel", "bogie_7dof", "car_17dof", "build_model",
            "VARIANTS", "MODEL_KINDS"]

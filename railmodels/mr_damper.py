@@ -147,37 +147,47 @@ def rhs_and_force(s: ArrayLike, x: ArrayLike, xdot: ArrayLike, v: ArrayLike, par
 
 def bouc_wen_jacobian(s: ArrayLike, x: ArrayLike, xdot: ArrayLike, v: ArrayLike,
                       params: MRDamperParameters, eps: float = 0.0) -> tuple[Array, Array]:
-    """Analytic Jacobians of :func:`bouc_wen_rhs` at scalar inputs.
+    """Analytic Jacobians of :func:`bouc_wen_rhs`, vectorized like it.
+
+    Parameters
+    ----------
+    s : (3, ...) states ``[y, z, u]``
+    x, xdot, v : inputs broadcasting against ``s[0]``
+    params : damper parameters
+    eps : smoothing of ``|.|`` (0: exact)
 
     Returns
     -------
-    J_s : (3, 3) ``d f / d [y, z, u]``
-    J_in : (3, 3) ``d f / d [x, x', v]``
+    J_s : (3, 3, ...) ``d f / d [y, z, u]``
+    J_in : (3, 3, ...) ``d f / d [x, x', v]``
     """
     p = params
-    y, z, u = (float(a) for a in np.asarray(s, dtype=float))
-    x, xdot, v = float(x), float(xdot), float(v)
-    alpha, c0, c1 = _coeffs(np.float64(u), p)
+    y, z, u = np.asarray(s, dtype=float)
+    x, xdot, v = (np.asarray(a, dtype=float) for a in (x, xdot, v))
+    y, z, u, x, xdot, v = np.broadcast_arrays(y, z, u, x, xdot, v)
+    alpha, c0, c1 = _coeffs(u, p)
     den = c0 + c1
     num = alpha * z + c0 * xdot + p.k0 * (x - y)
     yd = num / den
     # d yd / d (y, z, u, x, xdot)
-    dyd = np.array([-p.k0 / den, alpha / den,
-                    (p.alpha_b * z + p.c0b * xdot) / den - num * (p.c0b + p.c1b) / den ** 2,
-                    p.k0 / den, c0 / den])
+    dyd = [-p.k0 / den, alpha / den,
+           (p.alpha_b * z + p.c0b * xdot) / den - num * (p.c0b + p.c1b) / den ** 2,
+           p.k0 / den, c0 / den]
     r = xdot - yd
     ar, dar = smooth_abs(r, eps)
     az, daz = smooth_abs(z, eps)
-    # zd = -gamma ar z az^(n-1) - beta r az^n + A r
-    dzd_dr = -p.gamma * dar * z * az ** (p.n - 1) - p.beta * az ** p.n + p.A
     g = az ** (p.n - 1)
     dg = (p.n - 1) * az ** (p.n - 2) * daz if p.n != 1 else 0.0
+    # zd = -gamma ar z az^(n-1) - beta r az^n + A r
+    dzd_dr = -p.gamma * dar * z * g - p.beta * az ** p.n + p.A
     dzd_dz = -p.gamma * ar * (g + z * dg) - p.beta * r * p.n * az ** (p.n - 1) * daz
-    dr = np.array([-dyd[0], -dyd[1], -dyd[2], -dyd[3], 1.0 - dyd[4]])  # d r / d (y, z, u, x, xdot)
-    dzd = dzd_dr * dr
-    dzd[1] += dzd_dz
-    J_s = np.array([[dyd[0], dyd[1], dyd[2]], [dzd[0], dzd[1], dzd[2]], [0.0, 0.0, -p.eta]])
-    J_in = np.array([[dyd[3], dyd[4], 0.0], [dzd[3], dzd[4], 0.0], [0.0, 0.0, p.eta]])
+    dr = [-dyd[0], -dyd[1], -dyd[2], -dyd[3], 1.0 - dyd[4]]  # d r / d (y, z, u, x, xdot)
+    dzd = [dzd_dr * d for d in dr]
+    dzd[1] = dzd[1] + dzd_dz
+    zero = np.zeros(y.shape)
+    eta = np.full(y.shape, p.eta)
+    J_s = np.array([[dyd[0], dyd[1], dyd[2]], [dzd[0], dzd[1], dzd[2]], [zero, zero, -eta]])
+    J_in = np.array([[dyd[3], dyd[4], zero], [dzd[3], dzd[4], zero], [zero, zero, eta]])
     return J_s, J_in
 
 
@@ -187,12 +197,14 @@ def mr_force(s: ArrayLike, x: ArrayLike, xdot: ArrayLike, params: MRDamperParame
     return rhs_and_force(s, x, xdot, s[2], params)[1]
 
 
-def mr_force_gradient(s: ArrayLike, x: float, xdot: float, params: MRDamperParameters
+def mr_force_gradient(s: ArrayLike, x: ArrayLike, xdot: ArrayLike, params: MRDamperParameters
                       ) -> tuple[Array, Array]:
-    """``(dF/d[y, z, u], dF/d[x, x'])`` at scalar inputs."""
+    """``(dF/d[y, z, u], dF/d[x, x'])`` of shapes (3, ...) and (2, ...), vectorized like
+    :func:`mr_force`."""
     p = params
-    y, z, u = (float(a) for a in np.asarray(s, dtype=float))
-    alpha, c0, c1 = _coeffs(np.float64(u), p)
+    y, z, u = np.asarray(s, dtype=float)
+    y, z, u, x, xdot = np.broadcast_arrays(y, z, u, np.asarray(x, dtype=float), np.asarray(xdot, dtype=float))
+    alpha, c0, c1 = _coeffs(u, p)
     den = c0 + c1
     num = alpha * z + c0 * xdot + p.k0 * (x - y)
     yd = num / den

@@ -66,9 +66,9 @@ def _integrate(params: MRDamperParameters, t: Array, x: Callable, xdot: Callable
         S = s.reshape(4, n_v)
         xx, xd, vv = x(tt), xdot(tt), vfun(tt)
         J = np.zeros((4, n_v, 4, n_v))
-        for k in range(n_v):
-            J[:3, k, :3, k] = bouc_wen_jacobian(S[:3, k], xx, xd, vv[k], params)[0]
-            J[3, k, :3, k] = mr_force_gradient(S[:3, k], xx, xd, params)[0] * xd
+        k = np.arange(n_v)
+        J[:3, k, :3, k] = np.moveaxis(bouc_wen_jacobian(S[:3], xx, xd, vv, params)[0], -1, 0)
+        J[3, k, :3, k] = mr_force_gradient(S[:3], xx, xd, params)[0].T * xd
         return J.reshape(4 * n_v, 4 * n_v)
 
     atol = np.repeat([1e-12, 1e-12, 1e-10, 1e-9], n_v)

@@ -6,8 +6,15 @@ import dataclasses
 
 import pytest
 
-from railmodels import (Inertia, RailModelsError, UnknownNameError, bogie_7dof, build_model, car_17dof,
-                        composite_car)
+from railmodels import (
+    Inertia,
+    RailModelsError,
+    UnknownNameError,
+    bogie_7dof,
+    build_model,
+    car_17dof,
+    composite_car,
+)
 
 
 def test_errors_subclass_value_error():

@@ -5,8 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from railmodels import (bogie_7dof, car_17dof, composite_car, cooperrider_vehicle, klingel_wavelength,
-                        modes, rigid_bogie_wavelength)
+from railmodels import (
+    bogie_7dof,
+    car_17dof,
+    composite_car,
+    cooperrider_vehicle,
+    klingel_wavelength,
+    modes,
+    rigid_bogie_wavelength,
+)
 
 
 def test_dof_order_is_documented_and_named():

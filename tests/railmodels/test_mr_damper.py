@@ -4,10 +4,23 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.integrate import trapezoid
 
-from railmodels import (MRDamperParameters, RailModelsError, bouc_wen_jacobian, bouc_wen_rhs, mr_force,
-                        mr_force_gradient, mr_parameters, rail_damper, smooth_abs, smooth_abs_error_bound,
-                        spencer_1997, steady_loop, steady_loops)
+from railmodels import (
+    MRDamperParameters,
+    RailModelsError,
+    bouc_wen_jacobian,
+    bouc_wen_rhs,
+    mr_force,
+    mr_force_gradient,
+    mr_parameters,
+    rail_damper,
+    smooth_abs,
+    smooth_abs_error_bound,
+    spencer_1997,
+    steady_loop,
+    steady_loops,
+)
 
 # rail-params.md 4.4, Spencer set, x = 0.015 sin(2 pi 2.5 t)
 CHECKED = {0.0: (478.1, -622.0, 473.2, 26.77), 0.75: (839.9, -983.7, 835.9, 47.82),
@@ -36,7 +49,7 @@ def test_loops_have_positive_area_growing_with_voltage(spencer_loops):
     assert e[0] > 0 and np.all(np.diff(e) > 0) and np.all(np.diff(f) > 0)
     lp = spencer_loops[-1]
     # loop area by quadrature on the samples agrees with the integrated energy
-    area = np.trapezoid(lp.force * lp.xdot, lp.t)
+    area = trapezoid(lp.force * lp.xdot, lp.t)
     assert area == pytest.approx(lp.energy_per_cycle, rel=1e-4)
 
 
@@ -121,3 +134,18 @@ def test_mr_errors():
         mr_parameters("lord")
     with pytest.raises(RailModelsError, match="n_cycles must be an integer >= 2"):
         steady_loop(spencer_1997(), 0.01, 2.5, 1.0, n_cycles=1)
+
+
+def test_vectorized_jacobians_equal_the_pointwise_ones(rng):
+    p = spencer_1997()
+    S = np.vstack([rng.normal(0, 0.01, 7), rng.normal(0, 0.003, 7), rng.uniform(0, 2, 7)])
+    x, xd, v = rng.normal(0, 0.01, 7), rng.normal(0, 0.2, 7), rng.uniform(0, 2, 7)
+    Js, Jin = bouc_wen_jacobian(S, x, xd, v, p, 1e-5)
+    dFs, dFin = mr_force_gradient(S, x, xd, p)
+    assert Js.shape == Jin.shape == (3, 3, 7) and dFs.shape == (3, 7) and dFin.shape == (2, 7)
+    for k in range(7):
+        a, b = bouc_wen_jacobian(S[:, k], x[k], xd[k], v[k], p, 1e-5)
+        c, d = mr_force_gradient(S[:, k], x[k], xd[k], p)
+        assert np.allclose(a, Js[..., k]) and np.allclose(b, Jin[..., k])
+        assert np.allclose(c, dFs[:, k]) and np.allclose(d, dFin[:, k])
+    assert np.allclose(bouc_wen_rhs(S, x, xd, v, p)[:, 3], bouc_wen_rhs(S[:, 3], x[3], xd[3], v[3], p))

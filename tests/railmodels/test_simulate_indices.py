@@ -4,10 +4,21 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.integrate import trapezoid
 
-from railmodels import (PeriodicTrack, RailModelsError, UnknownNameError, bogie_7dof, car_17dof,
-                        critical_speed, index_derivatives, index_terms, random_track, simulate,
-                        thesis_index)
+from railmodels import (
+    PeriodicTrack,
+    RailModelsError,
+    UnknownNameError,
+    bogie_7dof,
+    car_17dof,
+    critical_speed,
+    index_derivatives,
+    index_terms,
+    random_track,
+    simulate,
+    thesis_index,
+)
 
 
 def test_foh_and_solve_ivp_agree():
@@ -67,7 +78,7 @@ def test_stacked_index_data_reproduce_the_evaluated_index(body):
     d = idx.stacked()
     assert d.C.shape == (len(idx.terms), m.n_states) and d.W.shape == (len(idx.terms),) * 2
     Y = sim.X @ d.C.T + sim.U @ d.D.T + d.e(sim.W, sim.Wd)
-    J = np.trapezoid(np.einsum("ki,ij,kj->k", Y, d.W, Y), t)
+    J = trapezoid(np.einsum("ki,ij,kj->k", Y, d.W, Y), t)
     assert J == pytest.approx(idx.evaluate(t, sim.X, sim.U, sim.W, sim.Wd), rel=1e-12)
     assert J == pytest.approx(sim.index("4.2a", body=body), rel=1e-12)
     kind = "acc" if body == "acceleration" else "disp"

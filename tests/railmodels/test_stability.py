@@ -5,8 +5,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from railmodels import (STUDY_SPEED, THESIS_REFERENCE_SECONDARY, RailModelsError, bogie_7dof, car_17dof,
-                        critical_speed, modes, speed_sweep)
+from railmodels import (
+    STUDY_SPEED,
+    THESIS_REFERENCE_SECONDARY,
+    RailModelsError,
+    bogie_7dof,
+    car_17dof,
+    critical_speed,
+    modes,
+    speed_sweep,
+)
 
 
 @pytest.fixture(scope="module")

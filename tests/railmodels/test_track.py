@@ -5,8 +5,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from railmodels import (PeriodicTrack, RailModelsError, UnknownNameError, bogie_7dof, car_17dof,
-                        disturbance, random_track, track_spectrum)
+from railmodels import (
+    PeriodicTrack,
+    RailModelsError,
+    UnknownNameError,
+    bogie_7dof,
+    car_17dof,
+    disturbance,
+    random_track,
+    track_spectrum,
+)
 
 BAND = (2 * np.pi * 0.024, 2 * np.pi * 0.333)
 
@@ -118,3 +126,14 @@ def test_track_errors():
         random_track("fra-5", 1.0, 0.5)
     with pytest.raises(RailModelsError, match="t must be a 1-D array"):
         disturbance(PeriodicTrack(), np.zeros((2, 2)), 10.0, [0.0])
+
+
+def test_vectorized_evaluation_equals_a_pointwise_reference():
+    tr = random_track("fra-4", n_waves=300, rng=5)  # > one block of 256 waves
+    x = np.linspace(-20.0, 80.0, 37)
+    y, th, dy, dth = tr.evaluate(x.reshape(37, 1))
+    for i, xi in enumerate(x):
+        ref = np.sum(tr.amp_alignment * np.cos(tr.omegas * xi + tr.phase_alignment))
+        dref = -np.sum(tr.amp_crosslevel * tr.omegas * np.sin(tr.omegas * xi + tr.phase_crosslevel))
+        assert y[i, 0] == pytest.approx(ref, rel=1e-12, abs=1e-15)
+        assert dth[i, 0] == pytest.approx(dref, rel=1e-12, abs=1e-15)
