@@ -222,9 +222,7 @@ class LateralModel:
         (independent of the suspension plant variables)."""
         w, wd = self.disturbance(track, t)
         _, _, F_w, F_wd = self._contact
-        _, Ew, Ewd = self._first_order(np.zeros((self.n_dof, self.n_dof)), np.zeros((self.n_dof, self.n_dof)),
-                                       F_w, F_wd)[:3]
-        return w @ Ew.T + wd @ Ewd.T
+        return w @ self._lower(F_w).T + wd @ self._lower(F_wd).T
 
     def with_speed(self, speed: float) -> LateralModel:
         """The same model at another speed [m/s]."""
@@ -282,24 +280,25 @@ class LateralModel:
         return SecondOrderSystem(self.M, C_s + C_c, K_s + K_c, self._F_u.copy(), F_w.copy(),
                                  F_wd.copy(), C_s, K_s, C_c.copy(), K_c.copy())
 
-    def _first_order(self, K: Array, C: Array, *inputs: Array) -> tuple[Array, ...]:
+    def _lower(self, F: Array) -> Array:
+        """``[0; M^-1 F]``: a force-input matrix lifted to the state equation."""
         n = self.n_dof
-        minv = 1.0 / self.topology.mass
-        A = np.zeros((2 * n, 2 * n))
-        A[:n, n:] = np.eye(n)
-        A[n:, :n] = -minv[:, None] * K
-        A[n:, n:] = -minv[:, None] * C
-        out = [A]
-        for F in inputs:
-            G = np.zeros((2 * n, F.shape[1]))
-            G[n:] = minv[:, None] * F
-            out.append(G)
-        return tuple(out)
+        G = np.zeros((2 * n, F.shape[1]))
+        G[n:] = F / self.topology.mass[:, None]
+        return G
+
+    def _A(self, K: Array, C: Array, kinematic: bool = True) -> Array:
+        """``[0 I; -M^-1 K  -M^-1 C]`` (without the identity block when ``kinematic`` is False)."""
+        n = self.n_dof
+        A = np.hstack([self._lower(-K), self._lower(-C)])
+        if kinematic:
+            A[:n, n:] = np.eye(n)
+        return A
 
     def state_space(self, theta: Theta = None) -> StateSpace:
         """``A, B, E_w, E_wd`` at plant ``theta``."""
         s = self.second_order(theta)
-        return StateSpace(*self._first_order(s.K, s.C, s.F_u, s.F_w, s.F_wd))
+        return StateSpace(self._A(s.K, s.C), self._lower(s.F_u), self._lower(s.F_w), self._lower(s.F_wd))
 
     def second_order_derivatives(self, theta: Theta = None) -> dict[str, tuple[Array, Array]]:
         """``{p: (dC/dtheta_p, dK/dtheta_p)}`` for every plant variable (constant: K, C are linear)."""
@@ -310,14 +309,10 @@ class LateralModel:
     def derivatives(self, theta: Theta = None) -> dict[str, StateSpace]:
         """``{p: StateSpace(dA, dB, dE_w, dE_wd)}``, the exact derivatives with respect to each plant
         variable (``dB = dE_w = dE_wd = 0``)."""
-        out = {}
-        zu = np.zeros((self.n_dof, self.n_controls))
-        zw = np.zeros((self.n_dof, self.n_w))
-        for p, (dC, dK) in self.second_order_derivatives(theta).items():
-            dA, dB, dEw, dEwd = self._first_order(dK, dC, zu, zw, zw)
-            dA[: self.n_dof, self.n_dof:] = 0.0
-            out[p] = StateSpace(dA, dB, dEw, dEwd)
-        return out
+        zu = np.zeros((self.n_states, self.n_controls))
+        zw = np.zeros((self.n_states, self.n_w))
+        return {p: StateSpace(self._A(dK, dC, kinematic=False), zu.copy(), zw.copy(), zw.copy())
+                for p, (dC, dK) in self.second_order_derivatives(theta).items()}
 
     # ----------------------------------------------------------------- semi-active interface
     def damper_velocity_map(self) -> Array:
@@ -379,7 +374,7 @@ class LateralModel:
             e = self._elements[target]
             G = self._rows[target]
             if wrt is None:
-                k, c = values[e.stiffness], values[e.damping]
+                k, c = values[e.stiffness], values.get(e.damping, 0.0)
             else:
                 k, c = float(wrt == e.stiffness), float(wrt == e.damping)
             C[:n] = k * G

@@ -122,6 +122,10 @@ def test_state_disturbance_is_the_affine_term_of_the_state_equation():
 def test_active_variant_removes_the_slot_dampers():
     p, a = car_17dof(), car_17dof(variant="active")
     assert "c_sy" in p.plant_names and "c_sy" not in a.plant_names
+    # the slot element's passive force is then its spring alone
+    G = a.element_row("sy_t1_r")
+    assert np.allclose(a.output("force:sy_t1_r").C, np.r_[composite_car().suspension.k_sy * G, 0 * G])
+    assert np.allclose(a.output("damper:sy_t1_r").D, [1, 0, 0, 0])
     dC = p.second_order().C - a.second_order().C
     G = np.array([p.element_row(s) for s in p.control_names])
     assert np.allclose(dC, composite_car().suspension.c_sy * G.T @ G)
