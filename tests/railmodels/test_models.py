@@ -209,3 +209,17 @@ def test_wheelset_delays_are_distance_over_speed():
     m = car_17dof(speed=80.0)
     assert np.allclose(m.wheelset_delays, np.array([0, 2 * g.b, 2 * g.l, 2 * (g.l + g.b)]) / 80.0)
     assert np.allclose(bogie_7dof(speed=30.0).wheelset_delays, [0, 2 * cooperrider_vehicle().geometry.b / 30])
+
+
+def test_a_uniformly_shifted_track_shifts_the_vehicle_rigidly(model):
+    """Static check of K against F_w: a constant alignment (or cross-level) offset is balanced by the
+    whole vehicle translating by the same (or r0 times the) amount, with no suspension deflection."""
+    s = model.second_order()
+    lateral = np.array([d.startswith("y_") for d in model.dof_names], dtype=float)
+    n_ws = model.n_w // 2
+    r0 = model.vehicle.contact.r0
+    for w, shift in ((np.r_[np.full(n_ws, 2e-3), np.zeros(n_ws)], 2e-3),
+                     (np.r_[np.zeros(n_ws), np.full(n_ws, 1e-3)], 1e-3 * r0)):
+        q = shift * lateral
+        assert np.allclose(s.K @ q, s.F_w @ w, atol=1e-9 * np.abs(s.F_w).max())
+        assert np.allclose(s.K_susp @ q, 0.0)

@@ -149,3 +149,13 @@ def test_vectorized_jacobians_equal_the_pointwise_ones(rng):
         assert np.allclose(a, Js[..., k]) and np.allclose(b, Jin[..., k])
         assert np.allclose(c, dFs[:, k]) and np.allclose(d, dFin[:, k])
     assert np.allclose(bouc_wen_rhs(S, x, xd, v, p)[:, 3], bouc_wen_rhs(S[:, 3], x[3], xd[3], v[3], p))
+
+
+def test_voltage_filter_lags_a_step_command():
+    from railmodels import simulate_mr
+
+    p = spencer_1997()
+    t = np.linspace(0.0, 0.03, 31)
+    sim = simulate_mr(p, t, lambda tt: 0.0, lambda tt: 0.0, lambda tt: 2.0, s0=[0.0, 0.0, 0.0])
+    assert np.allclose(sim.states[:, 2], 2.0 * (1 - np.exp(-p.eta * t)), rtol=1e-6, atol=1e-8)
+    assert np.allclose(sim.force, -p.k1 * p.x0) and np.allclose(sim.energy, 0.0)  # at rest: preload only
