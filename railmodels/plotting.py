@@ -19,13 +19,6 @@ __all__ = ["plot_mr_loops", "plot_time_histories", "plot_stability_map"]
 
 
 def _figure(n: int, width: float = 12.0, height: float = 3.6) -> tuple[Any, Any]:
-    import matplotlib
-
-    if matplotlib.get_backend().lower() not in ("agg", "pdf", "svg", "ps", "cairo"):
-        import os
-
-        if not os.environ.get("DISPLAY") and not os.environ.get("MPLBACKEND"):
-            matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, n, figsize=(width, height), squeeze=False)
