@@ -33,11 +33,13 @@ from .solution import Multipliers, Solution
 from .solve import default_solver, solve
 from .transcription import Transcription, transcribe
 
+from . import codesign  # noqa: E402  (needs the names above)
+
 __all__ = [
     "Bound", "Certificate", "Convexity", "DTQPError", "DefectMethod", "ExpressionError", "LQProblem",
     "LinearConstraint", "Multipliers", "NonConvexError", "ProblemDerivative", "Quadrature", "Scaling",
     "Solution", "SolverNotInstalledError", "SolverOptions", "Status", "Term", "Transcription",
-    "UnknownNameError", "ValidationError", "available_backends", "backend_names", "default_solver",
+    "UnknownNameError", "ValidationError", "available_backends", "codesign", "backend_names", "default_solver",
     "defect_names", "evaluate_objective", "get_backend", "load_problem", "objective_gradient",
     "output_objective", "register_backend", "register_defect_method", "register_mesh", "register_quadrature",
     "save", "solve", "to_dict", "transcribe",

@@ -1,0 +1,137 @@
+"""Nested co-design on the quarter-car active suspension: exact gradients, optimality, multistart, sweeps."""
+from __future__ import annotations
+
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import dtqp
+from dtqp.codesign import CodesignResult, nested_codesign, sweep
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "examples"))
+import quarter_car as qc  # noqa: E402
+
+THETA0 = np.array([2e4, 1.5e3])
+NT = {"nt": 301}
+
+
+@pytest.mark.parametrize("i, step", [(0, 1.0), (1, 0.1)])
+def test_envelope_gradient_matches_finite_differences(i, step):
+    problem, derivatives = qc.build(THETA0)
+    tr = dtqp.transcribe(problem, nt=301)
+    sol = dtqp.solve(tr)
+    grad = dtqp.objective_gradient(tr, sol, derivatives)
+    up, down = THETA0.copy(), THETA0.copy()
+    up[i] += step
+    down[i] -= step
+    fd = (dtqp.solve(qc.build(up)[0], nt=301).objective - dtqp.solve(qc.build(down)[0], nt=301).objective) / (2 * step)
+    assert grad[i] == pytest.approx(fd, rel=1e-5)
+
+
+@pytest.fixture(scope="module")
+def exact_result():
+    return nested_codesign(qc.build, THETA0, qc.BOUNDS, names=["k_s", "b_s"], log_scale=True, transcription=NT)
+
+
+def test_nested_exact_gradient_reaches_a_certified_stationary_point(exact_result):
+    r = exact_result
+    assert r.success and r.inner.certificate.certified
+    lo, hi = np.array(qc.BOUNDS).T
+    for i in range(2):  # no feasible neighbour is better (bounds respected)
+        for f in (0.98, 1.02):
+            th = r.theta.copy()
+            th[i] = np.clip(th[i] * f, lo[i], hi[i])
+            assert dtqp.solve(qc.build(th)[0], nt=301).objective >= r.objective - 1e-9 * r.objective
+    assert np.all(r.theta >= lo) and np.all(r.theta <= hi)
+
+
+def test_exact_and_finite_difference_outer_gradients_agree(exact_result):
+    fd = nested_codesign(qc.build, THETA0, qc.BOUNDS, names=["k_s", "b_s"], log_scale=True, gradient="fd",
+                         transcription=NT)
+    assert fd.objective == pytest.approx(exact_result.objective, rel=1e-6)
+    np.testing.assert_allclose(fd.theta, exact_result.theta, rtol=1e-2)
+    assert exact_result.n_inner_solves < fd.n_inner_solves
+
+
+@pytest.mark.parametrize("method", ["SLSQP", "trust-constr"])
+def test_other_outer_methods(method, exact_result):
+    r = nested_codesign(qc.build, THETA0, qc.BOUNDS, names=["k_s", "b_s"], log_scale=True, method=method,
+                        transcription=NT)
+    assert r.objective == pytest.approx(exact_result.objective, rel=1e-5)
+
+
+def test_multistart_on_a_process_pool(exact_result):
+    with ProcessPoolExecutor(max_workers=2) as pool:
+        r = nested_codesign(qc.build, THETA0, qc.BOUNDS, log_scale=True, multistart=3, executor=pool,
+                            transcription=NT)
+    assert r.objective == pytest.approx(exact_result.objective, rel=1e-5)
+    assert len(r.outer) == 3 and "Best of 3 starts" in r.message
+
+
+def test_global_stage_shgo(exact_result):
+    r = nested_codesign(qc.build, THETA0, qc.BOUNDS, log_scale=True, global_stage="shgo", transcription=NT)
+    assert r.objective == pytest.approx(exact_result.objective, rel=1e-5)
+
+
+def test_cache_answers_repeated_candidates():
+    from dtqp.codesign import NestedCodesign
+    inner = NestedCodesign(qc.build, THETA0, NT)
+    a = inner.evaluate(THETA0)
+    b = inner.evaluate(THETA0)
+    assert a[0] == b[0] and inner.history[-1].cached and not inner.history[0].cached
+
+
+def test_result_save_load_and_plot(exact_result, tmp_path):
+    exact_result.save(tmp_path / "r.json")
+    back = CodesignResult.load(tmp_path / "r.json")
+    assert back.objective == exact_result.objective and back.names == ["k_s", "b_s"]
+    assert len(back.history) == len(exact_result.history)
+    exact_result.plot_history(tmp_path / "h.png")
+    assert (tmp_path / "h.png").stat().st_size > 0
+
+
+def test_verbose_table(capsys):
+    nested_codesign(qc.build, THETA0, qc.BOUNDS, log_scale=True, transcription=NT, verbose=2,
+                    outer_options={"maxiter": 2})
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].split()[:2] == ["solve", "objective"] and out[-1].startswith("nested co-design")
+
+
+def _square(x):
+    return x * x
+
+
+def test_sweep_serial_equals_process_pool():
+    with ProcessPoolExecutor(max_workers=2) as pool:
+        assert sweep(_square, range(6), executor=pool) == sweep(_square, range(6)) == [0, 1, 4, 9, 16, 25]
+
+
+def test_sweep_on_a_local_dask_cluster():
+    distributed = pytest.importorskip("dask.distributed")
+    with distributed.Client(n_workers=1, threads_per_worker=1, processes=False) as client:
+        assert sweep(_square, range(4), executor=client.get_executor()) == [0, 1, 4, 9]
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"method": "Nelder-Mead"}, "method must be one of"),
+    ({"gradient": "complex"}, "gradient must be 'exact' or 'fd'"),
+    ({"global_stage": "anneal"}, "global_stage must be None"),
+    ({"names": ["k_s"]}, "names must have 2 entries"),
+    ({"bounds": [(1e4, 1e3), (1e2, 1e4)]}, "bounds must have lo <= hi"),
+    ({"bounds": [(-1.0, 1e5), (1e2, 1e4)], "log_scale": True}, "log_scale needs a positive"),
+    ({"bounds": None, "multistart": 3}, "multistart given as a count needs finite bounds"),
+    ({"multistart": np.ones((2, 3))}, "multistart points must have 2 columns"),
+])
+def test_errors(kwargs, match):
+    args = {"bounds": qc.BOUNDS, **kwargs}
+    bounds = args.pop("bounds")
+    with pytest.raises(dtqp.ValidationError, match=match):
+        nested_codesign(qc.build, THETA0, bounds, transcription=NT, **args)
+
+
+def test_exact_gradient_needs_derivatives():
+    with pytest.raises(dtqp.ValidationError, match="needs build to return"):
+        nested_codesign(lambda th: qc.build(th)[0], THETA0, qc.BOUNDS, transcription=NT)
