@@ -51,6 +51,13 @@ def _write_json(path: Path, data: dict) -> None:
     path.write_text(json.dumps(data, indent=2, allow_nan=True) + "\n")
 
 
+def _save(plot: Callable[..., object], *args: object) -> None:
+    """Draw with a :mod:`railmodels.plotting` helper (which saves to the last argument), then close."""
+    import matplotlib.pyplot as plt
+
+    plt.close(plot(*args))
+
+
 # --------------------------------------------------------------------------- mr-loops
 def _configure_mr(p: argparse.ArgumentParser) -> None:
     p.add_argument("--params", choices=("spencer", "rail"), default="spencer",
@@ -74,7 +81,7 @@ def _run_mr(args: argparse.Namespace) -> dict:
     if not args.no_plot:
         from .plotting import plot_mr_loops
 
-        plot_mr_loops(loops, out / "mr_loops.png")
+        _save(plot_mr_loops, loops, out / "mr_loops.png")
     return data
 
 
@@ -106,7 +113,7 @@ def _run_stability(args: argparse.Namespace) -> dict:
     if not args.no_plot:
         from .plotting import plot_stability_map
 
-        plot_stability_map(sweep, crit.speed if crit.found else None, out / "stability.png")
+        _save(plot_stability_map, sweep, crit.speed if crit.found else None, out / "stability.png")
     return data
 
 
@@ -146,7 +153,7 @@ def _run_passive(args: argparse.Namespace) -> dict:
 
         names = (["acc:y_t1", "acc:psi_t1", "acc:theta_t1"] if args.model == "7dof"
                  else ["acc:y_c", "acc:psi_c", "acc:theta_c", "defl:sy_t1_r"])
-        plot_time_histories(sim, names, out / "passive.png")
+        _save(plot_time_histories, sim, names, out / "passive.png")
     return data
 
 

@@ -35,7 +35,8 @@ Output names: ``disp:<dof>``, ``vel:<dof>``, ``acc:<dof>``, ``defl:<element>``, 
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import dataclasses
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -410,8 +411,19 @@ class LateralModel:
                 for p in self.plant_names}
 
 
+def _with_slots(topo: Topology, slots: Sequence[str] | None) -> Topology:
+    if slots is None:
+        return topo
+    names = [e.name for e in topo.elements]
+    slots = tuple(slots)
+    bad = [s for s in slots if s not in names]
+    if bad or not slots or len(set(slots)) != len(slots):
+        raise UnknownNameError(f"slots must be distinct element names among {', '.join(names)}; got {slots!r}")
+    return dataclasses.replace(topo, slots=slots)
+
+
 def bogie_7dof(vehicle: Vehicle | None = None, speed: float | None = None, variant: str = "passive",
-               grounded_secondary: bool = False) -> LateralModel:
+               grounded_secondary: bool = False, slots: Sequence[str] | None = None) -> LateralModel:
     """The 7-DOF bogie (frame y, psi, theta; two wheelsets y, psi), primary suspension only.
 
     Parameters
@@ -421,16 +433,18 @@ def bogie_7dof(vehicle: Vehicle | None = None, speed: float | None = None, varia
     variant : ``"passive"`` or ``"active"`` (the four primary lateral dampers become actuators,
         thesis eq. 3.24)
     grounded_secondary : hang the frame from a fixed car body through the secondary suspension
+    slots : elements that carry the actuators / controllable dampers (default: the four primary
+        lateral elements ``py_w1_r, py_w1_l, py_w2_r, py_w2_l``)
     """
     from .vehicles import STUDY_SPEED, cooperrider_vehicle
 
     vehicle = cooperrider_vehicle() if vehicle is None else vehicle
-    topo = bogie_7dof_topology(vehicle.inertia, vehicle.geometry, grounded_secondary)
+    topo = _with_slots(bogie_7dof_topology(vehicle.inertia, vehicle.geometry, grounded_secondary), slots)
     return LateralModel("7dof", topo, vehicle, STUDY_SPEED["7dof"] if speed is None else speed, variant)
 
 
-def car_17dof(vehicle: Vehicle | None = None, speed: float | None = None,
-              variant: str = "passive") -> LateralModel:
+def car_17dof(vehicle: Vehicle | None = None, speed: float | None = None, variant: str = "passive",
+              slots: Sequence[str] | None = None) -> LateralModel:
     """The 17-DOF passenger car (car body y, theta, psi; two bogies y, theta, psi; four wheelsets y, psi).
 
     Parameters
@@ -439,11 +453,13 @@ def car_17dof(vehicle: Vehicle | None = None, speed: float | None = None,
     speed : V [m/s] (default: :data:`railmodels.vehicles.STUDY_SPEED` ``["17dof"]``)
     variant : ``"passive"`` or ``"active"`` (the four secondary lateral dampers become actuators,
         thesis eq. 3.29)
+    slots : elements that carry the actuators / controllable dampers (default: the four secondary
+        lateral elements ``sy_t1_r, sy_t1_l, sy_t2_r, sy_t2_l``; e.g. ``sx_*`` for active yaw dampers)
     """
     from .vehicles import STUDY_SPEED, composite_car
 
     vehicle = composite_car() if vehicle is None else vehicle
-    topo = car_17dof_topology(vehicle.inertia, vehicle.geometry)
+    topo = _with_slots(car_17dof_topology(vehicle.inertia, vehicle.geometry), slots)
     return LateralModel("17dof", topo, vehicle, STUDY_SPEED["17dof"] if speed is None else speed, variant)
 
 

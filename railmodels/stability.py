@@ -36,7 +36,7 @@ class Modes:
     shapes: NDArray[np.complex128]
     """(n_dof, n_states) displacement part of the eigenvectors, largest entry scaled to 1"""
     dominant: tuple[str, ...]
-    """name of the DOF with the largest (unit-normalized) amplitude in each mode"""
+    """name of the DOF with the largest amplitude in each mode (metres and radians compared as is)"""
 
     def least_damped(self, oscillatory: bool = True) -> int:
         """Index of the least-damped (oscillatory) mode."""
@@ -54,7 +54,6 @@ def modes(model: LateralModel, theta: Theta = None) -> Modes:
     order = np.argsort(zeta, kind="stable")
     s, vec, zeta = s[order], vec[:, order], zeta[order]
     q = vec[: model.n_dof]
-    # compare translations and rotations on one scale: rotations times 1 m
     j = np.argmax(np.abs(q), axis=0)
     shapes = q / q[j, np.arange(q.shape[1])]
     return Modes(s, zeta, np.abs(s.imag) / (2 * np.pi), shapes, tuple(model.dof_names[k] for k in j))

@@ -223,3 +223,13 @@ def test_a_uniformly_shifted_track_shifts_the_vehicle_rigidly(model):
         q = shift * lateral
         assert np.allclose(s.K @ q, s.F_w @ w, atol=1e-9 * np.abs(s.F_w).max())
         assert np.allclose(s.K_susp @ q, 0.0)
+
+
+def test_slots_can_be_chosen():
+    m = car_17dof(variant="active", slots=("sx_t1_r", "sx_t1_l", "sx_t2_r", "sx_t2_l"))
+    assert m.control_names[0] == "sx_t1_r" and "c_sy" in m.plant_names and "c_sx" not in m.plant_names
+    assert np.allclose(m.second_order().F_u[:, 0], m.element_row("sx_t1_r"))
+    from railmodels import UnknownNameError
+
+    with pytest.raises(UnknownNameError, match="slots must be distinct element names"):
+        bogie_7dof(slots=("py_w1_r", "py_w1_r"))
