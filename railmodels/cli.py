@@ -167,7 +167,9 @@ register(Subcommand("passive", "passive response to the default track, with the 
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``rail-codesign`` parser with every registered subcommand."""
-    parser = argparse.ArgumentParser(prog="rail-codesign", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="rail-codesign",
+        description="Rail-vehicle models for suspension co-design: MR damper loops, stability, passive response.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for cmd in SUBCOMMANDS.values():
         p = sub.add_parser(cmd.name, help=cmd.help, description=cmd.help)
