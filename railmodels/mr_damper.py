@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._validate import check_fields, check_nonnegative, check_positive
+from ._validate import check_choice, check_fields, check_nonnegative, check_positive
 
 __all__ = ["MRDamperParameters", "spencer_1997", "rail_damper", "mr_parameters", "bouc_wen_rhs",
            "bouc_wen_jacobian", "rhs_and_force", "mr_force", "mr_force_gradient", "smooth_abs",
@@ -97,8 +97,6 @@ def rail_damper(S: float = 10.0) -> MRDamperParameters:
 
 def mr_parameters(name: str) -> MRDamperParameters:
     """``"spencer"`` -> :func:`spencer_1997`, ``"rail"`` -> :func:`rail_damper`."""
-    from ._validate import check_choice
-
     check_choice("params", name, ("spencer", "rail"))
     return spencer_1997() if name == "spencer" else rail_damper()
 
