@@ -12,15 +12,19 @@ Multiplier convention (shared by all backends): ``H z + f + A_eqᵀ y + A_inᵀ 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
+if TYPE_CHECKING:
+    from .stages import StageStructure
+
 
 @dataclass
 class QPData:
-    """Sparse QP data (see the module docstring) plus the names of its constraint row groups."""
+    """Sparse QP data (see the module docstring), the names of its constraint row groups and its stage structure."""
 
     H: sp.csc_matrix
     f: NDArray
@@ -34,6 +38,9 @@ class QPData:
     eq_groups: dict[str, slice] = field(default_factory=dict)
     ineq_groups: dict[str, slice] = field(default_factory=dict)
     infeasible: list[str] = field(default_factory=list)
+    #: stage structure for stage-wise backends (``riccati``); filled by :class:`~dtqp.transcription.Transcription`,
+    #: ignored by every other backend (see :mod:`dtqp.stages`)
+    structure: StageStructure | None = None
 
     @property
     def n(self) -> int:

@@ -127,6 +127,8 @@ def solve(problem: LQProblem | Transcription, nt: int | None = 100, defects: str
     t0 = time.perf_counter()
     user_scale, user_shift = scaling.variable_scale(tr.layout)
     scaled = scale_qp(qp, user_scale, user_shift, scaling.auto, scaling.iterations)
+    if qp.structure is not None:  # stage-wise backends read the unscaled stage data (dtqp.stages)
+        scaled.qp.structure = qp.structure.for_scaled(qp, scaled)
     warm = None
     if warm_start is not None:
         if warm_start.z.size != qp.n:

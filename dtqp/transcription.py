@@ -33,6 +33,7 @@ from .mesh import make_mesh
 from .problem import LQProblem
 from .qp import QPData
 from .quadrature import DEFAULT_PAIRING, Quadrature, quadrature
+from .stages import StageStructure
 
 
 def accumulate(index: NDArray[np.intp], values: NDArray, n: int) -> NDArray:
@@ -290,7 +291,8 @@ class Transcription:
         beq = np.concatenate(eq_rhs) if eq_rhs else np.zeros(0)
         bineq = np.concatenate(ineq_rhs) if ineq_rhs else np.zeros(0)
         c0_value = complex(c0) if np.iscomplexobj(c0) else float(c0)
-        return QPData(H, f, c0_value, Aeq, beq, Aineq, bineq, lb, ub, eq_groups, ineq_groups, infeasible)
+        return QPData(H, f, c0_value, Aeq, beq, Aineq, bineq, lb, ub, eq_groups, ineq_groups, infeasible,
+                      StageStructure(lay, self.method.name))
 
     def _constraint_maps(self, con: Any, t: NDArray[np.float64], disc: Discretization
                          ) -> list[tuple[StackedAffine, NDArray]]:
