@@ -25,7 +25,8 @@ from .errors import (DTQPError, ExpressionError, NonConvexError, SolverNotInstal
                      ValidationError)
 from .io import load_problem, save, to_dict
 from .mesh import register_mesh
-from .problem import Bound, LinearConstraint, LQProblem, Term, evaluate_objective, output_objective
+from .problem import (Bound, LinearConstraint, LQProblem, Term, evaluate_objective, output_objective,
+                      output_objective_derivative)
 from .quadrature import Quadrature, register_quadrature
 from .scaling import Scaling
 from .sensitivity import ProblemDerivative, objective_gradient
@@ -41,7 +42,7 @@ __all__ = [
     "Solution", "SolverNotInstalledError", "SolverOptions", "Status", "Term", "Transcription",
     "UnknownNameError", "ValidationError", "available_backends", "codesign", "backend_names", "default_solver",
     "defect_names", "evaluate_objective", "get_backend", "load_problem", "objective_gradient",
-    "output_objective", "register_backend", "register_defect_method", "register_mesh", "register_quadrature",
+    "output_objective", "output_objective_derivative", "register_backend", "register_defect_method", "register_mesh", "register_quadrature",
     "save", "solve", "to_dict", "transcribe",
 ]
 __version__ = "0.1.0"

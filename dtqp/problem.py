@@ -317,6 +317,42 @@ class LQProblem:
         return LQProblem(**fields)
 
 
+def _output_factors(C: Any, D: Any, e: Any, W: Any, n_states: int, n_controls: int
+                    ) -> tuple[TimeMatrix, TimeMatrix | None, TimeMatrix | None, NDArray]:
+    C_tm = as_time_matrix(C, "C", None)
+    ny = C_tm.shape[0]
+    if C_tm.shape != (ny, n_states):
+        raise ValidationError(f"C must have shape (ny, {n_states}); got {C_tm.shape}")
+    D_tm = None if D is None or n_controls == 0 else as_time_matrix(D, "D", (ny, n_controls))
+    e_tm = None if e is None else as_time_matrix(e, "e", (ny, 1), vector=True)
+    W_val = np.eye(ny) if W is None else np.asarray(W, dtype=float)
+    if W_val.shape != (ny, ny):
+        raise ValidationError(f"W must have shape ({ny}, {ny}); got {W_val.shape}")
+    if not np.allclose(W_val, W_val.T, rtol=1e-12, atol=0):
+        raise ValidationError("W must be symmetric; got an asymmetric matrix")
+    return C_tm, D_tm, e_tm, W_val
+
+
+def _product(a: TimeMatrix, b: TimeMatrix, W: NDArray, scale: float) -> TimeMatrix:
+    """``scale · aᵀ W b`` as a time matrix (constant when both factors are)."""
+    shape = (a.shape[1], b.shape[1])
+    if a.is_constant and b.is_constant:
+        return as_time_matrix(scale * a.value.T @ W @ b.value, "term", shape)
+    return TimeMatrix(shape, None, lambda t: scale * np.einsum("nri,rs,nsj->nij", a(t), W, b(t)))
+
+
+def _output_pairs(has_D: bool, has_e: bool) -> list[tuple[str, str, str, str, float]]:
+    """``(left, right, factor_l, factor_r, scale)`` of the expanded output objective, in term order."""
+    pairs = [("x", "x", "C", "C", 1.0)]
+    if has_D:
+        pairs += [("u", "u", "D", "D", 1.0), ("x", "u", "C", "D", 2.0)]
+    if has_e:
+        pairs += [("1", "x", "e", "C", 2.0), ("1", "1", "e", "e", 1.0)]
+        if has_D:
+            pairs.append(("1", "u", "e", "D", 2.0))
+    return pairs
+
+
 def output_objective(C: Any, D: Any = None, e: Any = None, W: Any = None, *, n_states: int,
                      n_controls: int = 0) -> list[Term]:
     r"""Lagrange terms of :math:`\int (C x + D u + e(t))^\top W (C x + D u + e(t))\,dt`.
@@ -331,36 +367,45 @@ def output_objective(C: Any, D: Any = None, e: Any = None, W: Any = None, *, n_s
 
     Returns
     -------
-    Terms ``x·CᵀWC·x``, ``u·DᵀWD·u``, ``2 x·CᵀWD·u``, ``2 eᵀWC·x``, ``2 eᵀWD·u`` and ``eᵀWe`` (zero ones
-    omitted), ready for ``LQProblem(lagrange=...)``.
+    Terms ``x·CᵀWC·x``, ``u·DᵀWD·u``, ``2 x·CᵀWD·u``, ``2 eᵀWC·x``, ``eᵀWe`` and ``2 eᵀWD·u`` in this
+    order (those without ``D`` or ``e`` omitted), ready for ``LQProblem(lagrange=...)``.
     """
-    C_tm = as_time_matrix(C, "C", None)
-    ny = C_tm.shape[0]
-    if C_tm.shape != (ny, n_states):
-        raise ValidationError(f"C must have shape (ny, {n_states}); got {C_tm.shape}")
-    D_tm = None if D is None or n_controls == 0 else as_time_matrix(D, "D", (ny, n_controls))
-    e_tm = None if e is None else as_time_matrix(e, "e", (ny, 1), vector=True)
-    W_val = np.eye(ny) if W is None else np.asarray(W, dtype=float)
-    if W_val.shape != (ny, ny):
-        raise ValidationError(f"W must have shape ({ny}, {ny}); got {W_val.shape}")
-    if not np.allclose(W_val, W_val.T, rtol=1e-12, atol=0):
-        raise ValidationError("W must be symmetric; got an asymmetric matrix")
+    C_tm, D_tm, e_tm, W_val = _output_factors(C, D, e, W, n_states, n_controls)
+    factors = {"C": C_tm, "D": D_tm, "e": e_tm}
+    return [Term(left, right, _product(factors[a], factors[b], W_val, scale))
+            for left, right, a, b, scale in _output_pairs(D_tm is not None, e_tm is not None)]
 
-    def product(a: TimeMatrix, b: TimeMatrix, scale: float) -> TimeMatrix:
-        """``scale · aᵀ W b`` as a time matrix (constant when both factors are)."""
-        shape = (a.shape[1], b.shape[1])
-        if a.is_constant and b.is_constant:
-            return as_time_matrix(scale * a.value.T @ W_val @ b.value, "term", shape)
-        return TimeMatrix(shape, None, lambda t: scale * np.einsum("nri,rs,nsj->nij", a(t), W_val, b(t)))
 
-    terms = [Term("x", "x", product(C_tm, C_tm, 1.0))]
-    if D_tm is not None:
-        terms += [Term("u", "u", product(D_tm, D_tm, 1.0)), Term("x", "u", product(C_tm, D_tm, 2.0))]
-    if e_tm is not None:
-        terms += [Term("1", "x", product(e_tm, C_tm, 2.0)), Term("1", "1", product(e_tm, e_tm, 1.0))]
-        if D_tm is not None:
-            terms.append(Term("1", "u", product(e_tm, D_tm, 2.0)))
-    return terms
+def output_objective_derivative(C: Any, D: Any = None, e: Any = None, W: Any = None, *, dC: Any = None,
+                                dD: Any = None, de: Any = None, n_states: int, n_controls: int = 0,
+                                offset: int = 0) -> dict[int, TimeMatrix]:
+    """Derivatives of the :func:`output_objective` term matrices for derivatives ``dC, dD, de`` of the factors.
+
+    Returns ``{offset + term index: d(term matrix)}`` (product rule), the form
+    :class:`dtqp.ProblemDerivative` takes for ``lagrange``; ``offset`` is the position of the first output
+    term in the problem's Lagrange list.
+    """
+    C_tm, D_tm, e_tm, W_val = _output_factors(C, D, e, W, n_states, n_controls)
+    factors = {"C": C_tm, "D": D_tm, "e": e_tm}
+    d_factors = {"C": None if dC is None else as_time_matrix(dC, "dC", C_tm.shape),
+                 "D": None if dD is None or D_tm is None else as_time_matrix(dD, "dD", D_tm.shape),
+                 "e": None if de is None or e_tm is None else as_time_matrix(de, "de", e_tm.shape, vector=True)}
+    out: dict[int, TimeMatrix] = {}
+    for i, (_, _, a, b, scale) in enumerate(_output_pairs(D_tm is not None, e_tm is not None)):
+        parts = []
+        if d_factors[a] is not None:
+            parts.append(_product(d_factors[a], factors[b], W_val, scale))
+        if d_factors[b] is not None:
+            parts.append(_product(factors[a], d_factors[b], W_val, scale))
+        if parts:
+            out[offset + i] = parts[0] if len(parts) == 1 else _sum(parts)
+    return out
+
+
+def _sum(parts: list[TimeMatrix]) -> TimeMatrix:
+    if all(p.is_constant for p in parts):
+        return as_time_matrix(sum(p.value for p in parts), "term", parts[0].shape)
+    return TimeMatrix(parts[0].shape, None, lambda t: sum(p(t) for p in parts))
 
 
 def evaluate_objective(problem: LQProblem, t: NDArray[np.float64], X: NDArray, U: NDArray,

@@ -98,15 +98,24 @@ class KKTBackend(Backend):
         K_reg = (K + sp.diags(np.concatenate([np.full(n, delta), np.full(m, -delta)]))).tocsc()
 
         start = time.perf_counter()
-        try:
-            solve_reg = self._factor(K_reg, n, m, method)
-        except NonConvexError:
-            raise
-        except (ValueError, RuntimeError, ArithmeticError) as exc:
-            self._pattern = self._solver = None
+        methods = [method] if "method" in options.native or method == "splu" else [method, "splu"]
+        failures = []
+        for attempt in methods:
+            try:
+                solve_reg = self._factor(K_reg, n, m, attempt)
+                method = attempt
+                break
+            except (NonConvexError, ValueError, RuntimeError, ArithmeticError) as exc:
+                # dtqp.solve checks convexity before any backend runs; a failed quasi-definite LDL (a Hessian
+                # that is only semidefinite gives near-zero pivots) or a wrong inertia is a numerical failure:
+                # retry with pivoting LU (SuperLU), which has no quasi-definiteness requirement
+                self._pattern = self._solver = None
+                failures.append(f"{attempt}: {exc}")
+        else:
             return BackendResult(
                 status=Status.NUMERICAL_ERROR, z=None, solve_time=time.perf_counter() - start,
-                message=f"kkt: factorisation of the {n + m}x{n + m} KKT matrix failed: {exc}", info={"method": method},
+                message=f"kkt: factorisation of the {n + m}x{n + m} KKT matrix failed: {'; '.join(failures)}",
+                info={"method": method},
             )
 
         x = solve_reg(rhs)

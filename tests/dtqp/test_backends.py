@@ -252,13 +252,16 @@ def test_kkt_rejects_inequalities(rng):
         KKTBackend().solve(random_qp(rng), SolverOptions())
 
 
-def test_kkt_nonconvex_raises():
+def test_kkt_wrong_inertia_is_a_numerical_error_status():
+    """dtqp.solve rejects non-convex problems before any backend runs, so inside the backend a wrong inertia
+    can only mean a factorization that lost accuracy: a status (which triggers dtqp's fallback), not a raise."""
     if not KKTBackend.qdldl_available():
         pytest.skip("qdldl not installed (the splu path cannot check the inertia)")
     qp = unbounded_qp(with_inequality=False)
     qp.H = sp.csc_matrix(sp.diags(np.r_[np.ones(qp.n - 1), -1.0]))
-    with pytest.raises(NonConvexError, match="H must be positive definite on the null space of Aeq"):
-        KKTBackend().solve(qp, SolverOptions(native={"method": "qdldl"}))
+    result = KKTBackend().solve(qp, SolverOptions(native={"method": "qdldl"}))
+    assert result.status is Status.NUMERICAL_ERROR
+    assert "H must be positive definite on the null space of Aeq" in result.message
 
 
 def test_osqp_nonconvex_raises(rng):
