@@ -1,0 +1,361 @@
+r"""``solve_nlp``: NLProblem → sparse NLP transcription → scipy ``trust-constr`` (or IPOPT) → Solution.
+
+The optimizer sees the NLP in user-scaled variables ``z = D z̃ + s`` (``D, s`` from the ``u, x, p`` scales
+and shifts of a :class:`~dtqp.scaling.Scaling`; defect rows divided by the state scales)::
+
+    min φ(z)   s.t.   ζ(z) = 0   (one NonlinearConstraint, sparse Jacobian)
+                      A_eq z = b_eq,  A_in z ≤ b_in   (LinearConstraints from the LQ transcription)
+                      lb ≤ z ≤ ub                      (Bounds)
+
+Multipliers are returned in the convention of :mod:`dtqp.qp` (``∇φ + ∂ζᵀ ν + A_eqᵀ y + A_inᵀ λ + μ = 0``,
+``λ ≥ 0``, ``μ > 0`` at active upper bounds) — scipy's ``trust-constr`` uses the same signs. The
+``certificate`` holds the first-order KKT residuals of the NLP measured as for a QP on its linearization at the
+solution (primal: defects and linear rows; dual: the Lagrangian gradient; gap: complementarity). It is never
+``certified``: first-order conditions of a nonconvex NLP say nothing about global optimality.
+"""
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import scipy.optimize as so
+import scipy.sparse as sp
+from numpy.typing import ArrayLike, NDArray
+
+from ..backends.base import SolverOptions, Status
+from ..certificate import Certificate, Convexity, kkt_residuals
+from ..errors import SolverNotInstalledError, ValidationError
+from ..qp import QPData
+from ..quadrature import Quadrature
+from ..scaling import Scaling
+from ..solution import Multipliers, Solution
+from ..solve import _failed  # the same NaN-filled Solution as the QP path (on the internal LQ transcription)
+from .problem import NLProblem
+from .transcription import NLPTranscription
+
+METHODS = ("trust-constr", "ipopt")
+HESSIANS = ("exact", "bfgs", "sr1")
+#: Defaults of the NLP path (the QP defaults of SolverOptions are tighter than an NLP usually reaches).
+NLP_DEFAULTS = {"tol": 1e-8, "max_iter": 3000}
+#: Tolerance on the KKT residuals reported in the certificate.
+KKT_TOL = 1e-6
+_TRUST_CONSTR_STATUS = {0: Status.MAX_ITERATIONS, 1: Status.OPTIMAL, 2: Status.OPTIMAL_INACCURATE,
+                        3: Status.TIME_LIMIT, 4: Status.INFEASIBLE}
+_IPOPT_STATUS = {0: Status.OPTIMAL, 1: Status.OPTIMAL_INACCURATE, 2: Status.INFEASIBLE,
+                 3: Status.OPTIMAL_INACCURATE, 4: Status.UNBOUNDED, 5: Status.TIME_LIMIT,
+                 6: Status.OPTIMAL_INACCURATE, -1: Status.MAX_ITERATIONS, -2: Status.NUMERICAL_ERROR,
+                 -3: Status.NUMERICAL_ERROR, -4: Status.TIME_LIMIT, -5: Status.TIME_LIMIT,
+                 -10: Status.SOLVER_ERROR, -11: Status.SOLVER_ERROR, -12: Status.SOLVER_ERROR,
+                 -13: Status.NUMERICAL_ERROR, -100: Status.SOLVER_ERROR, -101: Status.SOLVER_ERROR,
+                 -102: Status.SOLVER_ERROR, -199: Status.SOLVER_ERROR}
+
+
+def _options(options: SolverOptions | Mapping[str, Any] | None) -> SolverOptions:
+    if isinstance(options, SolverOptions):
+        return options
+    if options is not None and not isinstance(options, Mapping):
+        raise ValidationError(f"options must be a SolverOptions or a dict; got {type(options).__name__}")
+    given = dict(options or {})
+    known = set(SolverOptions.__dataclass_fields__)
+    unknown = set(given) - known
+    if unknown:
+        raise ValidationError(f"options may have keys {sorted(known)} (optimizer-specific ones go in "
+                              f"options['native']); got unknown {sorted(unknown)}")
+    return SolverOptions(**{**NLP_DEFAULTS, **given})
+
+
+class _Scaled:
+    """The transcription's functions in scaled variables ``z̃`` (``z = D z̃ + s``, defect rows ``E ζ``)."""
+
+    def __init__(self, tr: NLPTranscription, scaling: Scaling | None) -> None:
+        self.tr = tr
+        lay = tr.layout
+        if scaling is None:
+            self.d, self.s = np.ones(lay.n), np.zeros(lay.n)
+        else:
+            self.d, self.s = scaling.variable_scale(lay)
+        self.e = np.tile(1.0 / self.d[lay.x[0]], tr.t.size - 1)
+        self.D, self.E = sp.diags(self.d, format="csr"), sp.diags(self.e, format="csr")
+        self.Aeq, self.beq = (tr.Aeq @ self.D).tocsr(), tr.beq - tr.Aeq @ self.s
+        self.Aineq, self.bineq = (tr.Aineq @ self.D).tocsr(), tr.bineq - tr.Aineq @ self.s
+        self.lb, self.ub = (tr.lb - self.s) / self.d, (tr.ub - self.s) / self.d
+
+    def z(self, zt: NDArray) -> NDArray:
+        return self.d * zt + self.s
+
+    def zt(self, z: NDArray) -> NDArray:
+        return (z - self.s) / self.d
+
+    def objective(self, zt):
+        return self.tr.objective(self.z(zt))
+
+    def gradient(self, zt):
+        return self.d * self.tr.gradient(self.z(zt))
+
+    def objective_hessian(self, zt):
+        return (self.D @ self.tr.objective_hessian(self.z(zt)) @ self.D).tocsr()
+
+    def defects(self, zt):
+        return self.e * self.tr.defects(self.z(zt))
+
+    def defects_jacobian(self, zt):
+        return (self.E @ self.tr.defects_jacobian(self.z(zt)) @ self.D).tocsr()
+
+    def defects_hessian(self, zt, v):
+        return (self.D @ self.tr.defects_hessian(self.z(zt), self.e * np.asarray(v)) @ self.D).tocsr()
+
+
+def solve_nlp(problem: NLProblem, nt: int | None = 100, defects: str = "TR",
+              quadrature: str | Quadrature | None = None, mesh: str | ArrayLike = "ED", *,
+              method: str = "trust-constr", hessian: str = "exact", jacobian: str = "auto",
+              initial_guess: Any = None, scaling: Scaling | None = None,
+              options: SolverOptions | Mapping[str, Any] | None = None, ordering: str = "blocked",
+              verbose: int = 0) -> Solution:
+    """Transcribe a nonlinear problem (TR or HS defects) and solve the sparse NLP.
+
+    Parameters
+    ----------
+    problem : the :class:`~dtqp.nlp.problem.NLProblem`.
+    nt, quadrature, mesh, ordering : as for :func:`dtqp.solve` (``mesh`` ``"ED"`` or user points).
+    defects : ``"TR"`` (trapezoidal) or ``"HS"`` (compressed Hermite–Simpson, midpoint controls).
+    method : ``"trust-constr"`` (scipy) or ``"ipopt"`` (cyipopt; needs the system package coinor-libipopt-dev).
+    hessian : ``"exact"`` (constant LQ Hessian plus grouped central differences of the analytic gradients and
+        Jacobian-transpose products; sparse), ``"bfgs"`` or ``"sr1"`` (scipy quasi-Newton, dense ``n × n``:
+        for small meshes; IPOPT uses its limited-memory BFGS for both).
+    jacobian : ``"auto"`` (analytic when ``problem.jac`` is given), ``"analytic"`` or ``"fd"`` (grouped sparse
+        central differences).
+    initial_guess : ``None`` (bounds' midpoints, states linear between the fixed ends), a
+        :class:`~dtqp.solution.Solution` (interpolated onto this mesh; e.g. from a coarser mesh or the LQ path)
+        or a tuple ``(X (nt, n_states), U (nt, n_controls), P (n_params,))``.
+    scaling : a :class:`~dtqp.scaling.Scaling` whose ``u, x, p`` scales and shifts are used (its automatic
+        Ruiz equilibration is a QP device and is not applied here).
+    options : :class:`~dtqp.backends.base.SolverOptions` or a dict of its fields: ``tol`` (default 1e-8:
+        ``gtol``/``barrier_tol`` of trust-constr, ``tol`` of IPOPT), ``max_iter`` (default 3000),
+        ``time_limit`` [s], ``native`` (optimizer options passed unchanged).
+    verbose : 0 silent, 1 one line at the end, 2 the optimizer's iteration table, 3 its full log.
+
+    Returns
+    -------
+    Solution
+        ``status`` from the optimizer (never an exception for a failed solve), ``objective`` (constants
+        included), trajectories, ``multipliers`` (defects = costate estimates ``−ν``, linear rows, bounds),
+        ``certificate`` with the first-order KKT residuals (``certified`` is always ``False`` for an NLP),
+        ``timings`` and the optimizer's own result in ``info``.
+    """
+    start = time.perf_counter()
+    if method not in METHODS:
+        raise ValidationError(f"method must be one of {list(METHODS)}; got {method!r}")
+    if hessian not in HESSIANS:
+        raise ValidationError(f"hessian must be one of {list(HESSIANS)}; got {hessian!r}")
+    if not isinstance(verbose, (int, np.integer)) or not 0 <= verbose <= 3:
+        raise ValidationError(f"verbose must be an integer 0..3; got {verbose!r}")
+    if scaling is not None and not isinstance(scaling, Scaling):
+        raise ValidationError(f"scaling must be a dtqp.Scaling or None; got {type(scaling).__name__}")
+    opts = _options(options)
+    tr = NLPTranscription(problem, nt, defects, quadrature, mesh, ordering, jacobian)
+    timings = {"transcribe": tr.transcribe_time}
+    t0 = time.perf_counter()
+    z0 = tr.initial_point(initial_guess)
+    tr.check_callables(z0)
+    sc = _Scaled(tr, scaling)
+    timings["setup"] = time.perf_counter() - t0
+    name = method
+    if tr.infeasible:
+        return _failed(tr.lq, Status.INFEASIBLE, "; ".join(tr.infeasible), name, timings, start)
+    run = _run_trust_constr if method == "trust-constr" else _run_ipopt
+    t0 = time.perf_counter()
+    status, zt, y_def, y_eq, y_in, mu, message, info = run(sc, sc.zt(z0), opts, hessian, verbose)
+    timings["solve"] = time.perf_counter() - t0
+    if zt is None or not np.all(np.isfinite(zt)):
+        status = status if status is not Status.OPTIMAL else Status.NUMERICAL_ERROR
+        return _failed(tr.lq, status, message or "the optimizer returned no finite point", name, timings, start,
+                       info)
+    t0 = time.perf_counter()
+    certificate = _certificate(sc, zt, y_def, y_eq, y_in, mu)
+    timings["certify"] = time.perf_counter() - t0
+    if status is Status.OPTIMAL and not _meets(certificate):
+        status = Status.OPTIMAL_INACCURATE
+        message += (f"; the optimizer stopped on its own test but the KKT residuals exceed {KKT_TOL:g} "
+                    f"({certificate.summary().split(' (tol')[0]}): tighten options['tol'] or check the scaling")
+    z = sc.z(zt)
+    multipliers = _multipliers(tr, sc.e * y_def, y_eq, y_in, mu / sc.d)
+    U, X, P, Um = tr.layout.unpack(z)
+    timings["total"] = time.perf_counter() - start
+    sol = Solution(status, tr.objective(z), tr.t.copy(), X, U, P, Um, multipliers, certificate, timings, name,
+                   message, _method(tr, hessian), z, info)
+    if verbose >= 1:
+        print(f"dtqp.nlp: {status.value}, objective {sol.objective:.10g}, {name}, {timings['total'] * 1e3:.1f} ms, "
+              f"KKT primal {certificate.primal_residual:.1e} dual {certificate.dual_residual:.1e}")
+    return sol
+
+
+# -- scipy trust-constr -------------------------------------------------------------------------------------
+def _run_trust_constr(sc: _Scaled, zt0: NDArray, opts: SolverOptions, hessian: str, verbose: int):
+    tr = sc.tr
+    quasi = {"bfgs": so.BFGS, "sr1": so.SR1}.get(hessian)
+    if quasi is None:
+        obj_hess, con_hess = sc.objective_hessian, sc.defects_hessian
+    else:
+        # the quadratic part alone has an exact constant Hessian; quasi-Newton only where something is nonlinear
+        obj_hess = quasi() if tr.has_samples else (lambda zt, H=sc.objective_hessian(zt0): H)
+        con_hess = quasi()
+    constraints = [so.NonlinearConstraint(sc.defects, 0.0, 0.0, jac=sc.defects_jacobian, hess=con_hess)]
+    n_eq, n_in = sc.Aeq.shape[0], sc.Aineq.shape[0]
+    if n_eq:
+        constraints.append(so.LinearConstraint(sc.Aeq, sc.beq, sc.beq))
+    if n_in:
+        constraints.append(so.LinearConstraint(sc.Aineq, -np.inf, sc.bineq))
+    has_bounds = bool(np.any(np.isfinite(sc.lb)) or np.any(np.isfinite(sc.ub)))
+    bounds = so.Bounds(sc.lb, sc.ub) if has_bounds else None
+    native = {"gtol": opts.tol, "xtol": opts.tol * 1e-2, "barrier_tol": opts.tol, "maxiter": opts.max_iter,
+              "verbose": {0: 0, 1: 0, 2: 2, 3: 3}[verbose], "sparse_jacobian": True}
+    native.update(opts.native)
+    start = time.perf_counter()
+
+    def callback(intermediate_result):
+        if opts.time_limit is not None and time.perf_counter() - start > opts.time_limit:
+            raise StopIteration
+
+    try:
+        res = so.minimize(sc.objective, zt0, method="trust-constr", jac=sc.gradient, hess=obj_hess,
+                          constraints=constraints, bounds=bounds, options=native, callback=callback)
+    except (np.linalg.LinAlgError, FloatingPointError, RuntimeError) as exc:
+        return (Status.NUMERICAL_ERROR, None, None, None, None, None,
+                f"trust-constr failed: {type(exc).__name__}: {exc}", None)
+    status = _TRUST_CONSTR_STATUS.get(res.status, Status.SOLVER_ERROR)
+    v = list(res.v)
+    y_def = np.asarray(v.pop(0))
+    y_eq = np.asarray(v.pop(0)) if n_eq else np.zeros(0)
+    y_in = np.asarray(v.pop(0)) if n_in else np.zeros(0)
+    mu = np.asarray(v.pop(0)) if has_bounds else np.zeros(tr.n)
+    message = (f"trust-constr: {res.message} ({res.nit} iterations, optimality {res.optimality:.2e}, "
+               f"constraint violation {res.constr_violation:.2e})")
+    if status is Status.INFEASIBLE:
+        message += "; the constraints could not be satisfied (locally infeasible, or try another initial guess)"
+    elif status is Status.OPTIMAL_INACCURATE:
+        message += f"; stopped on a trust radius below xtol before reaching gtol={opts.tol:g}"
+    return status, res.x, y_def, y_eq, y_in, mu, message, res
+
+
+# -- IPOPT (cyipopt) --------------------------------------------------------------------------------------------
+def _values_on(M: sp.spmatrix, rows: NDArray, cols: NDArray, n_cols: int) -> NDArray:
+    """Values of ``M`` at the row-major sorted positions ``(rows, cols)`` (zeros where ``M`` has none)."""
+    C = sp.coo_matrix(M)
+    keys = rows.astype(np.int64) * n_cols + cols
+    pos = np.searchsorted(keys, C.row.astype(np.int64) * n_cols + C.col)
+    out = np.zeros(keys.size)
+    np.add.at(out, pos, C.data)
+    return out
+
+
+def _run_ipopt(sc: _Scaled, zt0: NDArray, opts: SolverOptions, hessian: str, verbose: int):
+    try:
+        import cyipopt
+    except ImportError as exc:
+        raise SolverNotInstalledError(
+            "method 'ipopt' needs cyipopt, which is not installed; install the system library and the package: "
+            "`apt-get install coinor-libipopt-dev && pip install cyipopt` (or `conda install -c conda-forge "
+            "cyipopt`), or use method='trust-constr'") from exc
+    tr, n = sc.tr, sc.tr.n
+    A_lin = sp.vstack([sc.Aeq, sc.Aineq], format="csr")
+    jac_pattern = sp.vstack([tr.defect_structure.pattern, sp.csr_matrix(A_lin != 0, dtype=float)],
+                            format="coo")
+    jr, jc = _sorted_pattern(jac_pattern)
+    exact = hessian == "exact"
+    if exact:
+        parts = [sp.csr_matrix(tr.H != 0, dtype=float), tr.hessian_pattern("defects")]
+        if tr.has_samples:
+            parts.append(tr.hessian_pattern("samples"))
+        hp = sp.tril(sum(sp.csr_matrix(p) for p in parts), format="coo")
+        hr, hc = _sorted_pattern(hp)
+    n_def = tr.n_defects
+
+    class _Problem:
+        def objective(self, zt):
+            return sc.objective(zt)
+
+        def gradient(self, zt):
+            return sc.gradient(zt)
+
+        def constraints(self, zt):
+            return np.concatenate([sc.defects(zt), A_lin @ zt])
+
+        def jacobianstructure(self):
+            return jr, jc
+
+        def jacobian(self, zt):
+            J = sp.vstack([sc.defects_jacobian(zt), A_lin], format="csr")
+            return _values_on(J, jr, jc, n)
+
+        if exact:
+            def hessianstructure(self):
+                return hr, hc
+
+            def hessian(self, zt, lagrange, obj_factor):
+                Hl = obj_factor * sc.objective_hessian(zt) + sc.defects_hessian(zt, lagrange[:n_def])
+                return _values_on(sp.tril(Hl), hr, hc, n)
+
+    cl = np.concatenate([np.zeros(n_def), sc.beq, np.full(sc.Aineq.shape[0], -np.inf)])
+    cu = np.concatenate([np.zeros(n_def), sc.beq, sc.bineq])
+    nlp = cyipopt.Problem(n=n, m=cl.size, problem_obj=_Problem(), lb=sc.lb, ub=sc.ub, cl=cl, cu=cu)
+    settings = {"tol": opts.tol, "max_iter": int(opts.max_iter), "print_level": {0: 0, 1: 0, 2: 5, 3: 8}[verbose],
+                "sb": "yes"}
+    if opts.time_limit is not None:
+        settings["max_wall_time"] = float(opts.time_limit)
+    if not exact:
+        settings["hessian_approximation"] = "limited-memory"
+    settings.update(opts.native)
+    for key, value in settings.items():
+        nlp.add_option(key, value)
+    zt, info = nlp.solve(zt0)
+    status = _IPOPT_STATUS.get(int(info["status"]), Status.SOLVER_ERROR)
+    y = np.asarray(info["mult_g"])
+    n_eq = sc.Aeq.shape[0]
+    mu = np.asarray(info["mult_x_U"]) - np.asarray(info["mult_x_L"])
+    message = f"ipopt: {info['status_msg'].decode() if isinstance(info['status_msg'], bytes) else info['status_msg']}"
+    return status, zt, y[:n_def], y[n_def:n_def + n_eq], y[n_def + n_eq:], mu, message, info
+
+
+def _sorted_pattern(M: sp.spmatrix) -> tuple[NDArray, NDArray]:
+    C = sp.csr_matrix(M)
+    C.sum_duplicates()
+    C.sort_indices()
+    rows = np.repeat(np.arange(C.shape[0]), np.diff(C.indptr))
+    return rows.astype(np.int64), C.indices.astype(np.int64)
+
+
+# -- results --------------------------------------------------------------------------------------------------
+def _meets(certificate: Certificate) -> bool:
+    return max(certificate.primal_residual, certificate.dual_residual, certificate.gap) <= certificate.tolerance
+
+
+def _certificate(sc: _Scaled, zt: NDArray, y_def: NDArray, y_eq: NDArray, y_in: NDArray, mu: NDArray
+                 ) -> Certificate:
+    """First-order KKT residuals of the (scaled) NLP, measured on its linearization at ``zt``."""
+    J = sc.defects_jacobian(zt)
+    grad = sc.gradient(zt)
+    n = zt.size
+    lin = QPData(sp.csc_matrix((n, n)), grad, sc.objective(zt) - grad @ zt,
+                 sp.vstack([J, sc.Aeq], format="csc"), np.concatenate([J @ zt - sc.defects(zt), sc.beq]),
+                 sc.Aineq.tocsc(), sc.bineq, sc.lb, sc.ub)
+    primal, dual, gap = kkt_residuals(lin, zt, np.concatenate([y_def, y_eq]), y_in, mu)
+    convexity = Convexity(None, "not checked (nonlinear program: first-order conditions only)", float("nan"))
+    return Certificate(primal, dual, gap, KKT_TOL, convexity, False)
+
+
+def _multipliers(tr: NLPTranscription, y_def: NDArray, y_eq: NDArray, y_in: NDArray, mu: NDArray) -> Multipliers:
+    prob = tr.problem
+    equality = {"fixed": y_eq[tr.eq_groups["fixed"]]}
+    for i, con in enumerate(prob.equality):
+        equality[f"equality[{i}]"] = y_eq[tr.eq_groups[f"equality[{i}]"]].reshape(-1, con.n_rows)
+    inequality = {f"inequality[{i}]": y_in[tr.ineq_groups[f"inequality[{i}]"]].reshape(-1, con.n_rows)
+                  for i, con in enumerate(prob.inequality)}
+    return Multipliers(y_def.reshape(-1, prob.n_states), equality, inequality, mu, np.concatenate([y_def, y_eq]),
+                       y_in)
+
+
+def _method(tr: NLPTranscription, hessian: str) -> dict[str, str]:
+    return {"defects": tr.method.name, "quadrature": tr.quadrature.name, "ordering": tr.layout.ordering,
+            "jacobian": "analytic" if tr.analytic else "finite differences (grouped)", "hessian": hessian}

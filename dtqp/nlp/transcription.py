@@ -1,0 +1,474 @@
+r"""Direct transcription of an :class:`~dtqp.nlp.problem.NLProblem` into a sparse NLP.
+
+Decision vector and mesh are those of the LQ path (:class:`~dtqp.transcription.Transcription`, same
+:class:`~dtqp.layout.Layout`, meshes and quadratures). On interval ``k`` (``h = t_{k+1} − t_k``,
+``F_k = f(t_k, x_k, u_k, p)``):
+
+* ``TR``: ``ζ_k = x_{k+1} − x_k − h/2 (F_k + F_{k+1})``;
+* ``HS`` (compressed, midpoint controls ``um_k`` are variables):
+  ``x_m = (x_k + x_{k+1})/2 + h/8 (F_k − F_{k+1})``, ``F_m = f(t_m, x_m, um_k, p)``,
+  ``ζ_k = x_{k+1} − x_k − h/6 (F_k + 4 F_m + F_{k+1})``.
+
+Objective: ``½ zᵀ H z + gᵀ z + c_0 + Σ_s q_s(z)``. The quadratic part is the LQ objective transcribed by the
+LQ machinery at the quadrature *nodes* (and the Mayer terms); the samples ``q_s`` are the nonlinear integrand
+``w_s L(t_s, x_s, u_s, p)`` at the nodes and, for a midpoint quadrature (``CQHS``), ``w_m (L + ℓᵀMr)`` at the
+midpoints, where the state is the cubic Hermite midpoint ``x_m`` above (nonlinear in ``z``, so the LQ
+Lagrange terms are evaluated there as part of ``q``) and the control the midpoint control (HS) or the mean
+of the node controls (TR). Linear constraints and bounds are the LQ transcription's rows. Linear path
+constraints that involve ``u`` are imposed at the midpoints as well for HS, with the midpoint state taken as
+``(x_k + x_{k+1})/2`` so that they stay linear (the LQ path uses the Hermite midpoint there: the two agree
+to ``O(h²)`` in such constraints only).
+
+Derivatives (all vectorized over the mesh, sparse, fixed structure):
+
+* defect Jacobian from ``jac`` by the chain rule (through ``x_m`` for HS), e.g. for HS
+  ``∂ζ/∂x_k = −I − h/6 (f_x,k + 4 f_x,m (I/2 + h/8 f_x,k))``; otherwise central finite differences with
+  column grouping (:mod:`dtqp.nlp.sparsity`) on the stage structure;
+* gradients of the samples from ``L_grad`` and the LQ weights through the same chain rule (or grouped
+  finite differences);
+* Hessians: central differences of the gradient / of ``J(z)ᵀ v``, grouped on ``pattern(Jᵀ J)``, plus the
+  exact constant ``H`` of the quadratic part.
+"""
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import ArrayLike, NDArray
+
+from ..affine import StackedAffine
+from ..defects import defect_method
+from ..errors import ValidationError
+from ..quadrature import DEFAULT_PAIRING, Quadrature, quadrature as lookup_quadrature
+from ..transcription import Transcription
+from .problem import NLProblem
+from .sparsity import HessianDifferences, boolean_pattern, fd_jacobian, group_columns
+
+#: Defect methods the NLP path implements.
+NLP_METHODS = ("trapezoidal", "hermite-simpson")
+#: Interval blocks a defect (or midpoint sample) depends on.
+INTERVAL_KEYS = ("xk", "xk1", "uk", "uk1", "um", "p")
+
+
+class _NodePart(Quadrature):
+    """A quadrature's node weights only (midpoint weights zero): the LQ objective at the nodes."""
+
+    def __init__(self, base: Quadrature) -> None:
+        self.base = base
+        self.name, self.aliases, self.order = base.name, base.aliases, base.order
+
+    def weights(self, t):
+        w, wm = self.base.weights(t)
+        return w, None if wm is None else np.zeros_like(wm)
+
+
+class _Structure:
+    """Fixed-pattern sparse matrix ``rows = s·dim + i``, ``cols = index_key[s, j]``, values per key block."""
+
+    def __init__(self, dim: int, index: dict[str, NDArray[np.intp]], n_cols: int) -> None:
+        self.keys = [k for k, idx in index.items() if idx.shape[1] > 0]
+        ns = next(iter(index.values())).shape[0]
+        aff = StackedAffine(dim, ns)
+        for key in self.keys:
+            aff.add_block(np.ones((ns, dim, index[key].shape[1])), index[key])
+        rows, cols, _ = aff.coo()
+        self.shape = (ns * dim, n_cols)
+        order = sp.csr_matrix((np.arange(rows.size, dtype=float) + 1, (rows, cols)), shape=self.shape)
+        if order.nnz != rows.size:  # duplicate entries: sum them on every build
+            self._perm = None
+            self._rows, self._cols = rows, cols
+        else:
+            self._perm = order.data.astype(np.intp) - 1
+            self._indices, self._indptr = order.indices, order.indptr
+        self.pattern = sp.csr_matrix((np.ones(rows.size), (rows, cols)), shape=self.shape)
+
+    def matrix(self, blocks: dict[str, NDArray]) -> sp.csr_matrix:
+        vals = np.concatenate([np.asarray(blocks[k], dtype=float).ravel() for k in self.keys]) \
+            if self.keys else np.zeros(0)
+        if self._perm is None:
+            return sp.csr_matrix((vals, (self._rows, self._cols)), shape=self.shape)
+        return sp.csr_matrix((vals[self._perm], self._indices, self._indptr), shape=self.shape)
+
+
+def _bmm(a: NDArray, b: NDArray) -> NDArray:
+    return np.einsum("sij,sjk->sik", a, b)
+
+
+class NLPTranscription:
+    """An :class:`NLProblem` transcribed on a mesh: functions and sparse derivatives of ``z``.
+
+    Parameters
+    ----------
+    problem : the nonlinear problem.
+    nt, mesh, ordering : as for :class:`~dtqp.transcription.Transcription`.
+    defects : ``"TR"`` or ``"HS"``.
+    quadrature : default DTQP pairing (``TR→CTR``, ``HS→CQHS``).
+    jacobian : ``"auto"`` (analytic when ``problem.jac`` is given), ``"analytic"`` or ``"fd"``.
+
+    Attributes
+    ----------
+    t, layout : mesh and index map (shared with the internal LQ transcription ``lq``).
+    H, g, c0 : quadratic part of the objective.
+    Aeq, beq, Aineq, bineq, lb, ub : the linear constraints and bounds (defect rows excluded).
+    eq_groups, ineq_groups : row groups of the linear rows (``"fixed"``, ``"equality[i]"``, ...).
+    """
+
+    def __init__(self, problem: NLProblem, nt: int | None = 100, defects: str = "TR",
+                 quadrature: str | Quadrature | None = None, mesh: str | ArrayLike = "ED",
+                 ordering: str = "blocked", jacobian: str = "auto") -> None:
+        if not isinstance(problem, NLProblem):
+            raise ValidationError(f"problem must be an NLProblem; got {type(problem).__name__}")
+        method = defect_method(defects)
+        if method.name not in NLP_METHODS:
+            raise ValidationError(f"defects must be 'TR' or 'HS' for a nonlinear problem; got {defects!r}")
+        if jacobian not in ("auto", "analytic", "fd"):
+            raise ValidationError(f"jacobian must be 'auto', 'analytic' or 'fd'; got {jacobian!r}")
+        if jacobian == "analytic" and problem.jac is None:
+            raise ValidationError("jacobian='analytic' needs problem.jac; got jac=None (use 'fd' or give jac)")
+        start = time.perf_counter()
+        base = lookup_quadrature(DEFAULT_PAIRING[method.name] if quadrature is None else quadrature)
+        self.problem, self.method, self.quadrature = problem, method, base
+        self.lq = Transcription(problem.lq, nt, method, _NodePart(base), mesh, ordering)
+        self.t, self.layout = self.lq.t, self.lq.layout
+        self.h = np.diff(self.t)
+        self.tm = 0.5 * (self.t[1:] + self.t[:-1])
+        self.hs = method.name == "hermite-simpson"
+        self.analytic = problem.jac is not None and jacobian != "fd"
+        qp = self.lq.qp
+        defect_rows = qp.eq_groups["defects"]
+        keep = np.setdiff1d(np.arange(qp.Aeq.shape[0]), np.arange(qp.Aeq.shape[0])[defect_rows])
+        shift = defect_rows.stop - defect_rows.start
+        self.H, self.g, self.c0 = qp.H.tocsr(), qp.f, float(qp.c0)
+        self.Aeq, self.beq = qp.Aeq[keep].tocsr(), qp.beq[keep]
+        self.Aineq, self.bineq = qp.Aineq.tocsr(), qp.bineq
+        self.lb, self.ub = qp.lb, qp.ub
+        self.infeasible = list(qp.infeasible)
+        self.eq_groups = {k: slice(s.start - shift, s.stop - shift) for k, s in qp.eq_groups.items()
+                          if k != "defects"}
+        self.ineq_groups = dict(qp.ineq_groups)
+        self.w_nodes, self.w_mid = base.weights(self.t)
+        lay, n = self.layout, self.layout.n
+        ns = self.t.size - 1
+        self.n = n
+        self.n_defects = ns * problem.n_states
+        self.interval_index = {"xk": lay.x[:-1], "xk1": lay.x[1:], "uk": lay.u[:-1], "uk1": lay.u[1:],
+                               "um": lay.um, "p": np.broadcast_to(lay.p, (ns, lay.p.size))}
+        keys = INTERVAL_KEYS if self.hs else tuple(k for k in INTERVAL_KEYS if k != "um")
+        self.defect_structure = _Structure(problem.n_states, {k: self.interval_index[k] for k in keys}, n)
+        # samples of the nonlinear objective: nodes (when L is given), midpoints (midpoint quadrature)
+        self.node_samples = problem.L is not None
+        self.mid_samples = self.w_mid is not None and (problem.L is not None or len(problem.lagrange) > 0)
+        self.node_structure = _Structure(1, {"x": lay.x, "u": lay.u, "p": np.broadcast_to(lay.p, (
+            self.t.size, lay.p.size))}, n) if self.node_samples else None
+        mid_keys = ("xk", "xk1", "uk", "uk1", "um" if self.hs else "", "p")
+        self.mid_structure = _Structure(1, {k: self.interval_index[k] for k in mid_keys if k}, n) \
+            if self.mid_samples else None
+        self.samples_analytic = ((problem.L is None or problem.L_grad is not None)
+                                 and (not self.mid_samples or self.analytic))
+        self._defect_groups = None if self.analytic else group_columns(self.defect_structure.pattern)
+        self._sample_groups = None
+        self._hess_patterns: dict[str, HessianDifferences] = {}
+        self._mid_weights = [(term, term.matrix(self.tm)) for term in problem.lagrange] if self.mid_samples \
+            else []
+        self._cache_z: NDArray | None = None
+        self._cache: dict[str, Any] = {}
+        self.evaluations = {"f": 0, "jac": 0}
+        self.transcribe_time = time.perf_counter() - start
+
+    # -- sizes -----------------------------------------------------------------------------------------
+    @property
+    def n_points(self) -> int:
+        return self.t.size
+
+    @property
+    def has_samples(self) -> bool:
+        return self.node_samples or self.mid_samples
+
+    # -- user callables ----------------------------------------------------------------------------------
+    def _f(self, t: NDArray, X: NDArray, U: NDArray, P: NDArray) -> NDArray:
+        self.evaluations["f"] += 1
+        return np.asarray(self.problem.f(t, X, U, P), dtype=float)
+
+    def _jac(self, t: NDArray, X: NDArray, U: NDArray, P: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+        self.evaluations["jac"] += 1
+        prob = self.problem
+        fx, fu, fp = prob.jac(t, X, U, P)
+        n, nx = t.size, prob.n_states
+        fu = np.zeros((n, nx, 0)) if fu is None and prob.n_controls == 0 else np.asarray(fu, dtype=float)
+        fp = np.zeros((n, nx, 0)) if fp is None and prob.n_params == 0 else np.asarray(fp, dtype=float)
+        return np.asarray(fx, dtype=float), fu, fp
+
+    def check_callables(self, z: NDArray) -> None:
+        """Check the shapes and finiteness of ``f``, ``jac``, ``L``, ``L_grad`` once, at the point ``z``.
+
+        Raises
+        ------
+        ValidationError
+            Naming the callable, the expected and the received shape.
+        """
+        prob = self.problem
+        U, X, P, _ = self.layout.unpack(z)
+        t, n = self.t, self.t.size
+        nx, nu, n_p = prob.n_states, prob.n_controls, prob.n_params
+
+        def check(name: str, value: Any, shape: tuple[int, ...], labels: str) -> None:
+            got = np.shape(value)
+            if got != shape:
+                raise ValidationError(f"{name} must return an array of shape {labels} = {shape} for t of shape "
+                                      f"({n},); got {got}")
+            if not np.all(np.isfinite(value)):
+                raise ValidationError(f"{name} must return finite values; got NaN or Inf at the initial guess "
+                                      "(give an initial_guess inside the domain of the model)")
+
+        check("f", prob.f(t, X, U, P), (n, nx), "(n, n_states)")
+        if prob.jac is not None:
+            out = prob.jac(t, X, U, P)
+            if not (isinstance(out, (tuple, list)) and len(out) == 3):
+                raise ValidationError(f"jac must return a tuple (fx, fu, fp); got {type(out).__name__}")
+            fx, fu, fp = self._jac(t, X, U, P)
+            check("jac fx", fx, (n, nx, nx), "(n, n_states, n_states)")
+            check("jac fu", fu, (n, nx, nu), "(n, n_states, n_controls)")
+            check("jac fp", fp, (n, nx, n_p), "(n, n_states, n_params)")
+        if prob.L is not None:
+            check("L", prob.L(t, X, U, P), (n,), "(n,)")
+        if prob.L_grad is not None:
+            out = prob.L_grad(t, X, U, P)
+            if not (isinstance(out, (tuple, list)) and len(out) == 3):
+                raise ValidationError(f"L_grad must return a tuple (Lx, Lu, Lp); got {type(out).__name__}")
+            for name, value, shape, labels in zip(("L_grad Lx", "L_grad Lu", "L_grad Lp"), out,
+                                                  ((n, nx), (n, nu), (n, n_p)),
+                                                  ("(n, n_states)", "(n, n_controls)", "(n, n_params)")):
+                check(name, np.zeros((n, 0)) if value is None and shape[1] == 0 else value, shape, labels)
+
+    def _L_grad(self, t, X, U, P) -> tuple[NDArray, NDArray, NDArray]:
+        gx, gu, gp = self.problem.L_grad(t, X, U, P)
+        n = t.size
+        gu = np.zeros((n, 0)) if gu is None else np.asarray(gu, dtype=float)
+        gp = np.zeros((n, 0)) if gp is None else np.asarray(gp, dtype=float)
+        return np.asarray(gx, dtype=float), gu, gp
+
+    # -- stage evaluation (cached per z) -------------------------------------------------------------------
+    def _stage(self, z: NDArray) -> dict[str, Any]:
+        if self._cache_z is None or not np.array_equal(z, self._cache_z):
+            self._cache_z = np.array(z, dtype=float, copy=True)
+            U, X, P, Um = self.layout.unpack(self._cache_z)
+            c: dict[str, Any] = {"U": U, "X": X, "P": P, "Um": Um}
+            c["F"] = F = self._f(self.t, X, U, P)
+            if self.hs or self.mid_samples:
+                c["Xm"] = 0.5 * (X[:-1] + X[1:]) + (self.h / 8)[:, None] * (F[:-1] - F[1:])
+                c["Ue"] = Um if self.hs else 0.5 * (U[:-1] + U[1:])
+            if self.hs:
+                c["Fm"] = self._f(self.tm, c["Xm"], Um, P)
+            self._cache = c
+        return self._cache
+
+    def _stage_derivatives(self, z: NDArray) -> dict[str, Any]:
+        c = self._stage(z)
+        if "fx" not in c:
+            c["fx"], c["fu"], c["fp"] = self._jac(self.t, c["X"], c["U"], c["P"])
+            if "Xm" in c:
+                h8 = (self.h / 8)[:, None, None]
+                nx = self.problem.n_states
+                eye = np.eye(nx)
+                fx, fu, fp = c["fx"], c["fu"], c["fp"]
+                c["dXm"] = {"xk": 0.5 * eye + h8 * fx[:-1], "xk1": 0.5 * eye - h8 * fx[1:],
+                            "uk": h8 * fu[:-1], "uk1": -h8 * fu[1:], "p": h8 * (fp[:-1] - fp[1:])}
+            if self.hs:
+                c["fxm"], c["fum"], c["fpm"] = self._jac(self.tm, c["Xm"], c["Um"], c["P"])
+        return c
+
+    # -- defects ------------------------------------------------------------------------------------------
+    def defects(self, z: NDArray) -> NDArray:
+        """Defects ``ζ`` ``(n_intervals · n_states,)`` (interval-major)."""
+        c = self._stage(z)
+        X, F = c["X"], c["F"]
+        if self.hs:
+            zeta = X[1:] - X[:-1] - (self.h / 6)[:, None] * (F[:-1] + 4.0 * c["Fm"] + F[1:])
+        else:
+            zeta = X[1:] - X[:-1] - (self.h / 2)[:, None] * (F[:-1] + F[1:])
+        return zeta.ravel()
+
+    def defects_jacobian(self, z: NDArray) -> sp.csr_matrix:
+        """Sparse ``∂ζ/∂z`` (analytic by the chain rule when possible, else grouped central differences)."""
+        if not self.analytic:
+            return fd_jacobian(self.defects, np.asarray(z, dtype=float), self.defect_structure.pattern,
+                               self._defect_groups).tocsr()
+        c = self._stage_derivatives(z)
+        fx, fu, fp = c["fx"], c["fu"], c["fp"]
+        nx = self.problem.n_states
+        eye = np.eye(nx)
+        if self.hs:
+            h6 = (self.h / 6)[:, None, None]
+            fxm = c["fxm"]
+            dFm = {k: _bmm(fxm, v) for k, v in c["dXm"].items()}
+            dFm["p"] = dFm["p"] + c["fpm"]
+            blocks = {"xk": -eye - h6 * (fx[:-1] + 4 * dFm["xk"]), "xk1": eye - h6 * (fx[1:] + 4 * dFm["xk1"]),
+                      "uk": -h6 * (fu[:-1] + 4 * dFm["uk"]), "uk1": -h6 * (fu[1:] + 4 * dFm["uk1"]),
+                      "um": -4 * h6 * c["fum"], "p": -h6 * (fp[:-1] + 4 * dFm["p"] + fp[1:])}
+        else:
+            h2 = (self.h / 2)[:, None, None]
+            blocks = {"xk": -eye - h2 * fx[:-1], "xk1": eye - h2 * fx[1:], "uk": -h2 * fu[:-1],
+                      "uk1": -h2 * fu[1:], "p": -h2 * (fp[:-1] + fp[1:])}
+        return self.defect_structure.matrix(blocks)
+
+    # -- objective ----------------------------------------------------------------------------------------
+    def _mid_integrand(self, c: dict[str, Any], gradient: bool) -> tuple[NDArray, ...]:
+        """Integrand at the midpoints (``L`` plus the LQ Lagrange terms) and its gradient in ``x, u, p``."""
+        tm, Xm, Ue, P = self.tm, c["Xm"], c["Ue"], c["P"]
+        ns = tm.size
+        value = np.zeros(ns)
+        grads = {"x": np.zeros_like(Xm), "u": np.zeros_like(Ue), "p": np.zeros((ns, P.size))}
+        if self.problem.L is not None:
+            value = value + self.problem.L(tm, Xm, Ue, P)
+            if gradient:
+                for key, g in zip("xup", self._L_grad(tm, Xm, Ue, P)):
+                    grads[key] = grads[key] + g
+        values = {"x": Xm, "u": Ue, "p": np.broadcast_to(P, (ns, P.size)), "1": np.ones((ns, 1))}
+        for term, M in self._mid_weights:
+            left, right = values[term.left], values[term.right]
+            value = value + np.einsum("ni,nij,nj->n", left, M, right)
+            if gradient:
+                if term.left != "1":
+                    grads[term.left] = grads[term.left] + np.einsum("nij,nj->ni", M, right)
+                if term.right != "1":
+                    grads[term.right] = grads[term.right] + np.einsum("nij,ni->nj", M, left)
+        return (value, grads) if gradient else (value,)
+
+    def samples(self, z: NDArray) -> NDArray:
+        """The weighted nonlinear objective samples ``q_s`` (nodes, then midpoints)."""
+        c = self._stage(z)
+        parts = []
+        if self.node_samples:
+            parts.append(self.w_nodes * self.problem.L(self.t, c["X"], c["U"], c["P"]))
+        if self.mid_samples:
+            parts.append(self.w_mid * self._mid_integrand(c, False)[0])
+        return np.concatenate(parts) if parts else np.zeros(0)
+
+    def samples_jacobian(self, z: NDArray) -> sp.csr_matrix:
+        """Sparse ``∂q/∂z``."""
+        z = np.asarray(z, dtype=float)
+        if not self.samples_analytic:
+            pattern = self._samples_pattern()
+            if self._sample_groups is None:
+                self._sample_groups = group_columns(pattern)
+            return fd_jacobian(self.samples, z, pattern, self._sample_groups).tocsr()
+        c = self._stage_derivatives(z) if self.mid_samples else self._stage(z)
+        parts = []
+        if self.node_samples:
+            gx, gu, gp = self._L_grad(self.t, c["X"], c["U"], c["P"])
+            w = self.w_nodes[:, None, None]
+            parts.append(self.node_structure.matrix({"x": w * gx[:, None, :], "u": w * gu[:, None, :],
+                                                     "p": w * gp[:, None, :]}))
+        if self.mid_samples:
+            _, g = self._mid_integrand(c, True)
+            w = self.w_mid[:, None, None]
+            gx = g["x"][:, None, :]
+            blocks = {k: w * _bmm(gx, v) for k, v in c["dXm"].items()}
+            gu = w * g["u"][:, None, :]
+            if self.hs:
+                blocks["um"] = gu
+            else:
+                blocks["uk"] = blocks["uk"] + 0.5 * gu
+                blocks["uk1"] = blocks["uk1"] + 0.5 * gu
+            blocks["p"] = blocks["p"] + w * g["p"][:, None, :]
+            parts.append(self.mid_structure.matrix(blocks))
+        return sp.vstack(parts, format="csr") if parts else sp.csr_matrix((0, self.n))
+
+    def _samples_pattern(self) -> sp.csr_matrix:
+        parts = [s.pattern for s in (self.node_structure, self.mid_structure) if s is not None]
+        return sp.vstack(parts, format="csr") if parts else sp.csr_matrix((0, self.n))
+
+    def objective(self, z: NDArray) -> float:
+        """``½ zᵀ H z + gᵀ z + c_0 + Σ q_s(z)``."""
+        value = 0.5 * z @ (self.H @ z) + self.g @ z + self.c0
+        if self.has_samples:
+            value += float(np.sum(self.samples(z)))
+        return float(value)
+
+    def gradient(self, z: NDArray) -> NDArray:
+        grad = self.H @ z + self.g
+        if self.has_samples:
+            grad = grad + np.asarray(self.samples_jacobian(z).sum(axis=0)).ravel()
+        return grad
+
+    # -- Hessians -----------------------------------------------------------------------------------------
+    def hessian_pattern(self, which: str) -> sp.csc_matrix:
+        """Structural pattern ``pattern(Jᵀ J)`` of the Hessian of the defects or of the samples."""
+        return self._hessian_differences(which).full
+
+    def _hessian_differences(self, which: str) -> HessianDifferences:
+        if which not in self._hess_patterns:
+            J = self.defect_structure.pattern if which == "defects" else self._samples_pattern()
+            self._hess_patterns[which] = HessianDifferences(J.T @ J, self.layout.p)
+        return self._hess_patterns[which]
+
+    def _fd_hessian(self, which: str, grad, z: NDArray) -> sp.csr_matrix:
+        # differences of an analytic gradient: central step; of a difference gradient: a larger one
+        step = np.finfo(float).eps ** (1 / 3) if self._analytic_inner(which) else np.finfo(float).eps ** 0.2
+        return self._hessian_differences(which)(grad, np.asarray(z, dtype=float), step)
+
+    def _analytic_inner(self, which: str) -> bool:
+        return self.analytic if which == "defects" else self.samples_analytic
+
+    def objective_hessian(self, z: NDArray) -> sp.csr_matrix:
+        """``H`` plus the Hessian of ``Σ q_s`` (central differences of its gradient, grouped)."""
+        if not self.has_samples:
+            return self.H
+        nl = self._fd_hessian("samples", lambda x: np.asarray(self.samples_jacobian(x).sum(axis=0)).ravel(), z)
+        return (self.H + nl).tocsr()
+
+    def defects_hessian(self, z: NDArray, v: NDArray) -> sp.csr_matrix:
+        """``Σ_r v_r ∇² ζ_r`` (central differences of ``J(z)ᵀ v``, grouped)."""
+        v = np.asarray(v, dtype=float)
+        return self._fd_hessian("defects", lambda x: self.defects_jacobian(x).T @ v, z)
+
+    # -- initial guess --------------------------------------------------------------------------------------
+    def initial_point(self, guess: Any = None) -> NDArray:
+        """A starting ``z``: from ``(X, U, P)``, a :class:`~dtqp.solution.Solution` (interpolated onto this
+        mesh), or by default the bounds' midpoints / fixed end states (linear in between), clipped to the
+        bounds."""
+        from ..solution import Solution
+
+        prob, lay, t = self.problem, self.layout, self.t
+        nt, nx, nu, n_p = t.size, prob.n_states, prob.n_controls, prob.n_params
+        Um = None
+        if guess is None:
+            lb, ub = self._all_bounds()
+            s = ((t - t[0]) / (t[-1] - t[0]))[:, None]
+            X = (1 - s) * _inside(lb[lay.x[0]], ub[lay.x[0]]) + s * _inside(lb[lay.x[-1]], ub[lay.x[-1]])
+            z = lay.pack(np.zeros((nt, nu)), X, _inside(lb[lay.p], ub[lay.p]))
+            return np.clip(z, lb, ub)
+        if isinstance(guess, Solution):
+            if guess.t.size == nt and np.allclose(guess.t, t):
+                X, U, P, Um = guess.X, guess.U, guess.P, (guess.Um if guess.Um.shape == lay.um.shape else None)
+            else:
+                X, U = guess.interpolate(np.clip(t, guess.t[0], guess.t[-1]))
+                P = guess.P
+        elif isinstance(guess, (tuple, list)) and len(guess) == 3:
+            X, U, P = (np.asarray(g, dtype=float) for g in guess)
+        else:
+            raise ValidationError(f"initial_guess must be None, a Solution or a tuple (X, U, P); got "
+                                  f"{type(guess).__name__}")
+        X, U, P = np.asarray(X, dtype=float), np.asarray(U, dtype=float), np.asarray(P, dtype=float).reshape(-1)
+        for name, value, shape in (("X", X, (nt, nx)), ("U", U, (nt, nu)), ("P", P, (n_p,))):
+            if value.shape != shape:
+                raise ValidationError(f"initial_guess {name} must have shape {shape}; got {value.shape}")
+        return lay.pack(U, X, P, Um)
+
+    def _all_bounds(self) -> tuple[NDArray, NDArray]:
+        """Bounds on ``z`` including the fixed variables (which the LQ transcription made equality rows)."""
+        lb, ub = self.lb.copy(), self.ub.copy()
+        rows = self.eq_groups["fixed"]
+        fixed = self.Aeq[rows]
+        cols = fixed.indices
+        lb[cols] = ub[cols] = self.beq[rows][np.repeat(np.arange(fixed.shape[0]), np.diff(fixed.indptr))]
+        return lb, ub
+
+
+def _inside(lb: NDArray, ub: NDArray) -> NDArray:
+    """Midpoint of finite bounds, the finite bound when one-sided, 0 when free."""
+    lo, hi = np.isfinite(lb), np.isfinite(ub)
+    return np.where(lo & hi, 0.5 * (np.where(lo, lb, 0.0) + np.where(hi, ub, 0.0)),
+                    np.where(lo, lb, np.where(hi, ub, 0.0)))
