@@ -52,3 +52,36 @@ def options_or_default(options: SolverOptions | None) -> SolverOptions:
 def warn_unsupported(backend: str, what: str, value: Any) -> None:
     """Warn (rather than silently ignore) that ``backend`` cannot honour an option."""
     warnings.warn(f"the {backend} backend does not support {what}; got {value!r}, which is ignored", stacklevel=3)
+
+
+class PatternCache:
+    """Remembers the sparsity patterns and settings of the last setup, to decide on update versus new setup.
+
+    Used by the backends that keep a native solver object (``osqp``, ``piqp``): same patterns (compared on
+    ``indptr``/``indices``) and same settings mean the native ``update`` can take the new values.
+    """
+
+    def __init__(self) -> None:
+        self.solver: Any = None
+        self._patterns: tuple[Any, ...] = ()
+        self._settings: dict[str, Any] | None = None
+        self.setups = 0
+        self.updates = 0
+
+    def hit(self, settings: dict[str, Any], *matrices: Any) -> bool:
+        """Whether a cached solver exists with these settings and these matrices' patterns."""
+        from ._convert import same_pattern
+
+        return (
+            self.solver is not None and self._settings == settings and len(matrices) == len(self._patterns)
+            and all(same_pattern(a, b) if a is not None else b is None for a, b in zip(self._patterns, matrices))
+        )
+
+    def store(self, solver: Any, settings: dict[str, Any], *matrices: Any) -> None:
+        """Remember a freshly set-up solver and what it was set up with."""
+        self.solver, self._settings, self._patterns = solver, dict(settings), tuple(matrices)
+        self.setups += 1
+
+    def clear(self) -> None:
+        """Forget the cached solver (the next solve does a full setup)."""
+        self.solver, self._settings, self._patterns = None, None, ()

@@ -20,13 +20,12 @@ import time
 from typing import Any, ClassVar
 
 import numpy as np
-import scipy.sparse as sp
 
 from ..errors import NonConvexError, ValidationError
 from ..qp import QPData
 from . import register_backend
-from ._common import import_solver, options_or_default
-from ._convert import join_two_sided, same_pattern, split_two_sided, two_sided, upper_triangle
+from ._common import PatternCache, import_solver, options_or_default
+from ._convert import join_two_sided, split_two_sided, two_sided, upper_triangle
 from .base import Backend, BackendError, BackendResult, SolverOptions, Status, WarmStart
 
 #: OSQP ``SolverStatus`` member name -> :class:`Status`.
@@ -66,16 +65,21 @@ class OSQPBackend(Backend):
     supports_warm_start: ClassVar[bool] = True
 
     def __init__(self) -> None:
-        self._solver: Any = None
-        self._P: sp.csc_matrix | None = None
-        self._A: sp.csc_matrix | None = None
-        self._settings: dict[str, Any] | None = None
-        self.setups = 0
-        self.updates = 0
+        self.cache = PatternCache()
+
+    @property
+    def setups(self) -> int:
+        """Number of full OSQP setups done by this instance."""
+        return self.cache.setups
+
+    @property
+    def updates(self) -> int:
+        """Number of solves that updated the cached setup instead."""
+        return self.cache.updates
 
     def reset(self) -> None:
         """Forget the cached solver (the next solve does a full setup)."""
-        self._solver = self._P = self._A = self._settings = None
+        self.cache.clear()
 
     def solve(
         self, qp: QPData, options: SolverOptions | None = None, warm_start: WarmStart | None = None
@@ -95,24 +99,20 @@ class OSQPBackend(Backend):
         q = np.asarray(qp.f, dtype=float)
 
         start = time.perf_counter()
-        reuse = (
-            self._solver is not None and self._settings == settings
-            and same_pattern(self._P, P) and same_pattern(self._A, ts.A)
-        )
+        reuse = self.cache.hit(settings, P, ts.A)
         try:
             if reuse:
-                self._solver.update(q=q, l=ts.l, u=ts.u, Px=P.data, Ax=ts.A.data)
-                self.updates += 1
+                self.cache.solver.update(q=q, l=ts.l, u=ts.u, Px=P.data, Ax=ts.A.data)
+                self.cache.updates += 1
             else:
                 self.reset()
                 solver = osqp.OSQP()
                 solver.setup(P=P, q=q, A=ts.A, l=ts.l, u=ts.u, **settings)
-                self._solver, self._P, self._A, self._settings = solver, P, ts.A, settings
-                self.setups += 1
+                self.cache.store(solver, settings, P, ts.A)
             if warm_start is not None:
                 y0 = join_two_sided(ts, warm_start.y_eq, warm_start.y_ineq, warm_start.mu)
-                self._solver.warm_start(x=np.asarray(warm_start.z, dtype=float), y=y0)
-            res = self._solver.solve(raise_error=False)
+                self.cache.solver.warm_start(x=np.asarray(warm_start.z, dtype=float), y=y0)
+            res = self.cache.solver.solve(raise_error=False)
         except ValueError as exc:  # unknown setting names (raised by the Python wrapper)
             self.reset()
             if "Unrecognized settings" in str(exc):

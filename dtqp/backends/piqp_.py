@@ -8,7 +8,9 @@ multipliers ``y_eq = y``, ``λ = z_u - z_l`` (``z_l = 0`` since ``h_l = -∞``),
 
 Options: ``tol`` → ``eps_abs`` = ``eps_rel``; ``max_iter``; ``verbose``; ``native`` → any ``settings``
 attribute (unknown names raise :class:`~dtqp.errors.ValidationError`). PIQP 0.7 has no time limit (a
-``time_limit`` warns) and no warm start.
+``time_limit`` warns) and no warm start. Structure reuse: like ``osqp``, the instance keeps the
+``SparseSolver`` and calls its ``update`` when ``P``, ``A`` and ``G`` keep their sparsity pattern and the
+settings are unchanged (``cache.setups`` / ``cache.updates`` count what happened).
 """
 from __future__ import annotations
 
@@ -18,9 +20,10 @@ from typing import ClassVar
 import numpy as np
 import scipy.sparse as sp
 
+from ..errors import ValidationError
 from ..qp import QPData
 from . import register_backend
-from ._common import import_solver, options_or_default, set_attributes, warn_unsupported
+from ._common import PatternCache, import_solver, options_or_default, set_attributes, warn_unsupported
 from ._convert import upper_triangle
 from .base import Backend, BackendError, BackendResult, SolverOptions, Status, WarmStart
 
@@ -46,6 +49,9 @@ class PIQPBackend(Backend):
     supports_inequalities: ClassVar[bool] = True
     supports_warm_start: ClassVar[bool] = False
 
+    def __init__(self) -> None:
+        self.cache = PatternCache()
+
     def solve(
         self, qp: QPData, options: SolverOptions | None = None, warm_start: WarmStart | None = None
     ) -> BackendResult:
@@ -54,25 +60,35 @@ class PIQPBackend(Backend):
         options = options_or_default(options)
         if options.time_limit is not None:
             warn_unsupported("piqp", "time_limit", options.time_limit)
-        solver = piqp.SparseSolver()
-        s = solver.settings
-        s.verbose = bool(options.verbose)
-        s.max_iter = int(options.max_iter)
-        s.eps_abs = s.eps_rel = float(options.tol)
-        set_attributes(s, options.native, "piqp")
+        settings = {"verbose": bool(options.verbose), "max_iter": int(options.max_iter),
+                    "eps_abs": float(options.tol), "eps_rel": float(options.tol), **options.native}
 
         n_eq, n_in = qp.Aeq.shape[0], qp.Aineq.shape[0]
-        A = sp.csc_matrix(qp.Aeq) if n_eq else None
-        b = np.asarray(qp.beq, dtype=float) if n_eq else None
-        G = sp.csc_matrix(qp.Aineq) if n_in else None
-        h_u = np.asarray(qp.bineq, dtype=float) if n_in else None
-        h_l = np.full(n_in, -np.inf) if n_in else None
+        data = {
+            "P": upper_triangle(qp.H), "c": np.asarray(qp.f, dtype=float),
+            "A": sp.csc_matrix(qp.Aeq) if n_eq else None, "b": np.asarray(qp.beq, dtype=float) if n_eq else None,
+            "G": sp.csc_matrix(qp.Aineq) if n_in else None,
+            "h_l": np.full(n_in, -np.inf) if n_in else None, "h_u": np.asarray(qp.bineq, dtype=float) if n_in else None,
+            "x_l": np.asarray(qp.lb, dtype=float), "x_u": np.asarray(qp.ub, dtype=float),
+        }
         start = time.perf_counter()
+        reuse = self.cache.hit(settings, data["P"], data["A"], data["G"])
         try:
-            solver.setup(upper_triangle(qp.H), np.asarray(qp.f, dtype=float), A, b, G, h_l, h_u,
-                         np.asarray(qp.lb, dtype=float), np.asarray(qp.ub, dtype=float))
+            if reuse:
+                solver = self.cache.solver
+                solver.update(**data)
+                self.cache.updates += 1
+            else:
+                self.cache.clear()
+                solver = piqp.SparseSolver()
+                set_attributes(solver.settings, settings, "piqp")
+                solver.setup(**data)
+                self.cache.store(solver, settings, data["P"], data["A"], data["G"])
             native_status = solver.solve()
+        except ValidationError:
+            raise
         except (ValueError, RuntimeError, TypeError) as exc:
+            self.cache.clear()
             raise BackendError(f"piqp failed on a QP with n={qp.n}, m_eq={n_eq}, m_ineq={n_in}: {exc}") from exc
         elapsed = time.perf_counter() - start
 
@@ -80,7 +96,7 @@ class PIQPBackend(Backend):
         status = STATUS_MAP.get(name, Status.SOLVER_ERROR)
         r = solver.result
         result = BackendResult(
-            status=status, z=None, iterations=int(r.info.iter), solve_time=elapsed, message=f"piqp: {name}", info=r,
+            status=status, z=None, iterations=int(r.info.iter), solve_time=elapsed, message=f"piqp: {name}" + (" (updated cached setup)" if reuse else ""), info=r,
         )
         if status.is_optimal or status is Status.MAX_ITERATIONS:
             result.z = np.array(r.x, dtype=float)

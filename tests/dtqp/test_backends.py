@@ -306,22 +306,23 @@ def perturbed(qp: QPData, rng: np.random.Generator) -> QPData:
                   bineq=qp.bineq + 0.05, lb=qp.lb - 0.05, ub=qp.ub + 0.05)
 
 
-def test_osqp_structure_reuse(rng):
-    backend = make("osqp")
+@pytest.mark.parametrize("name", ["osqp", "piqp"])
+def test_structure_reuse_updates_cached_solver(name, rng):
+    backend = make(name)
     qp1 = random_qp(rng)
     qp2 = perturbed(qp1, rng)
     solve(backend, qp1)
-    cached = backend._solver
+    cached = backend.cache.solver
     r2 = solve(backend, qp2)
-    assert (backend.setups, backend.updates) == (1, 1)
-    assert backend._solver is cached  # the OSQP object was updated, not rebuilt
+    assert (backend.cache.setups, backend.cache.updates) == (1, 1)
+    assert backend.cache.solver is cached  # the native object was updated, not rebuilt
     assert "updated cached setup" in r2.message
     assert_same_optimum(qp2, r2, solve(get_backend("clarabel"), qp2))
     check_kkt(qp2, r2)
     solve(backend, random_qp(rng, n=30))  # new pattern: a fresh setup
-    assert (backend.setups, backend.updates) == (2, 1)
+    assert (backend.cache.setups, backend.cache.updates) == (2, 1)
     solve(backend, qp2, SolverOptions(tol=1e-7))  # new settings: a fresh setup
-    assert backend.setups == 3
+    assert backend.cache.setups == 3
 
 
 def test_kkt_structure_reuse(rng):
