@@ -1,8 +1,11 @@
 """``dtqp.solve``: problem → transcription → scaling → backend → certified :class:`~dtqp.solution.Solution`.
 
-The default backend is chosen by problem class from measurements on the benchmark in ``benchmarks/``:
-the direct sparse KKT solve for equality-constrained problems, PIQP (when installed) else Clarabel when
-there are inequalities or bounds, Clarabel for linear programs. When the default backend does not reach an
+The default backend is chosen by problem class from measurements on the benchmarks in ``benchmarks/``:
+the Riccati stage sweep (``riccati``) for transcribed problems with a nonzero Hessian — it returns its own
+solution when the problem is equality-constrained or its inequalities are inactive, and otherwise hands
+the QP, stated in the result's message, to the generic choice: the direct sparse KKT solve for
+equality-constrained problems, PIQP (when installed) else Clarabel when there are inequalities or bounds,
+Clarabel for linear programs. When the default backend does not reach an
 optimum, the solve is repeated once with Clarabel and the result's message says so (a named ``solver`` is
 never replaced). Every solve is checked for convexity first (a problem whose Hessian is not
 PSD on the feasible subspace raises :class:`~dtqp.errors.NonConvexError`) and certified afterwards on the
@@ -47,6 +50,8 @@ def default_solver(transcription: Transcription) -> str:
     bryson-ho-116 at nt = 1000 (max_iterations), Clarabel solves it in 20-odd iterations.
     """
     qp = transcription.qp
+    if qp.structure is not None and qp.H.nnz and np.any(qp.H.data):
+        return "riccati"  # the stage sweep; it falls back (stated in the result) to the choice below
     if not qp.has_inequalities:
         return "kkt"
     if qp.H.nnz == 0 or not np.any(qp.H.data):

@@ -22,3 +22,246 @@ def test_transcription_attaches_stage_structure():
     assert s.layout is tr.layout and s.method == "hermite-simpson"
     assert s.source is None and s.scaling is None
     assert tr.update(spring_problem(k=3.0)).structure.layout is tr.layout
+
+
+import json  # noqa: E402
+
+import scipy.integrate  # noqa: E402
+
+from dtqp.backends import SolverOptions, get_backend  # noqa: E402
+from dtqp.errors import ValidationError  # noqa: E402
+from tests.conftest import PEER_CASES  # noqa: E402
+
+METHODS = ["EF", "TR", "HS", "RK4", "ZO"]
+PEER = sorted(p.stem for p in PEER_CASES.glob("*.json")) if PEER_CASES.is_dir() else []
+
+
+def both(tr, **kwargs):
+    """The same transcription solved by riccati and by the sparse reference (kkt, or clarabel with inequalities)."""
+    ref = "clarabel" if tr.qp.has_inequalities else "kkt"
+    a = dtqp.solve(tr, solver="riccati", options={"tol": 1e-10}, **kwargs)
+    b = dtqp.solve(tr, solver=ref, options={"tol": 1e-10}, **kwargs)
+    return a, b
+
+
+def assert_agree(a, b, tol=1e-8, multipliers=True):
+    assert a.status is dtqp.Status.OPTIMAL, a.message
+    assert a.certificate.certified, a.certificate.summary()
+    assert abs(a.objective - b.objective) <= tol * max(1.0, abs(b.objective))
+    np.testing.assert_allclose(a.z, b.z, atol=tol * max(1.0, np.abs(b.z).max()), rtol=0)
+    if multipliers:
+        ym = max(1.0, np.abs(b.multipliers.y_eq).max())
+        np.testing.assert_allclose(a.multipliers.y_eq, b.multipliers.y_eq, atol=tol * ym, rtol=0)
+        np.testing.assert_allclose(a.multipliers.costates, b.multipliers.costates, atol=tol * ym, rtol=0)
+
+
+def on_riccati(sol):
+    """The riccati sweep itself produced the solution (no fallback)."""
+    return sol.backend == "riccati" and "instead" not in sol.message
+
+
+# ------------------------------------------------------------------------------------------- peer cases
+@pytest.mark.parametrize("name", PEER)
+@pytest.mark.parametrize("defects", ["TR", "HS"])
+def test_peer_cases_agree_with_sparse_backends(name, defects, peer_case_dir):
+    problem = dtqp.load_problem(PEER_CASES / f"{name}.json")
+    tr = dtqp.transcribe(problem, nt=1000 if defects == "TR" else 200, defects=defects)
+    a, b = both(tr)
+    if tr.qp.has_inequalities and "instead" in a.message:  # active inequalities: the stated fallback
+        assert a.status.is_optimal and a.certificate.certified
+        assert abs(a.objective - b.objective) <= 1e-6 * max(1.0, abs(b.objective))
+        return
+    assert on_riccati(a), a.message
+    assert_agree(a, b)
+    if defects == "TR":
+        ref = json.loads((PEER_CASES / f"{name}.json").read_text())["reference"]
+        expected = ref["crosscheck"]["dt_verifier_trapezoid_TR_CTR_ED"]["nt=1000"]["F"]
+        assert abs(a.objective - expected) <= 1e-7 * abs(expected)
+
+
+def test_riccati_takes_every_equality_constrained_peer_case(peer_case_dir):
+    taken = []
+    for name in PEER:
+        tr = dtqp.transcribe(dtqp.load_problem(PEER_CASES / f"{name}.json"), nt=100)
+        if not tr.qp.has_inequalities:
+            sol = dtqp.solve(tr)
+            assert on_riccati(sol), (name, sol.message)
+            taken.append(name)
+    assert len(taken) == 9
+
+
+# ------------------------------------------------------------------------------------------- known answers
+def test_scalar_lqr_matches_riccati_ode():
+    a, b, q, r, s, x0, T = -0.5, 1.0, 2.0, 0.3, 1.5, 1.2, 2.0
+    problem = dtqp.LQProblem(0, T, A=[[a]], B=[[b]], lagrange=[("x", "x", [[q]]), ("u", "u", [[r]])],
+                             mayer=[("xf", "xf", [[s]])], bounds=[("x0", [x0], [x0])])
+    # V(t, x) = p(t) x² with -p' = q + 2 a p - b² p² / r, p(T) = s (no implicit ½)
+    ode = scipy.integrate.solve_ivp(lambda t, p: -(q + 2 * a * p - b * b * p * p / r), (T, 0), [s],
+                                    rtol=1e-13, atol=1e-14)
+    sol = dtqp.solve(problem, nt=400, defects="HS")
+    assert on_riccati(sol)
+    assert sol.objective == pytest.approx(ode.y[0, -1] * x0 ** 2, rel=1e-9)
+
+
+@pytest.mark.parametrize("defects", METHODS)
+def test_each_defect_method_agrees_with_kkt(defects):
+    tr = dtqp.transcribe(spring_problem(), nt=60, defects=defects)
+    a, b = both(tr)
+    assert on_riccati(a), a.message
+    assert_agree(a, b, tol=1e-10)
+
+
+@pytest.mark.parametrize("defects", ["TR", "HS"])
+def test_time_varying_data_and_a_user_mesh(defects, rng):
+    t = np.sort(np.r_[0.0, rng.uniform(0, 3, 40), 3.0])
+    prob = spring_problem().replace(A=lambda t: np.stack([np.zeros_like(t), np.ones_like(t), -2 - np.sin(t),
+                                                          -0.3 * np.ones_like(t)], -1).reshape(-1, 2, 2),
+                                    d=lambda t: 0.1 * np.cos(t)[:, None, None] * np.array([[0.0], [1.0]]))
+    tr = dtqp.transcribe(prob, nt=None, defects=defects, mesh=t)
+    a, b = both(tr)
+    assert on_riccati(a), a.message
+    assert_agree(a, b, tol=1e-9)
+
+
+# ------------------------------------------------------------------------------------ boundary handling
+def two_input_problem(bounds=(), mayer=(), equality=(), n_params=0, G=None):
+    A = [[0, 1, 0], [-1, -0.2, 0.5], [0, 0, -1]]
+    B = [[0, 0], [1, 0], [0, 1]]
+    lagrange = [("x", "x", np.diag([1.0, 0.2, 0.5])), ("u", "u", np.diag([0.3, 0.7])), ("1", "u", [[0.1, -0.2]])]
+    if n_params:
+        lagrange.append(("p", "p", 0.5 * np.eye(n_params)))
+    return dtqp.LQProblem(0, 2, A=A, B=B, G=G, n_params=n_params or None, lagrange=lagrange, mayer=list(mayer),
+                          bounds=list(bounds), equality=list(equality))
+
+
+@pytest.mark.parametrize("defects", ["TR", "HS", "ZO"])
+def test_fixed_partly_fixed_and_free_final_states(defects):
+    for bounds in ([("x0", [1, 0, 0], [1, 0, 0]), ("xf", [0, 0, 0], [0, 0, 0])],          # fixed
+                   [("x0", [1, None, 0], [1, None, 0]), ("xf", [0.5, None, None], [0.5, None, None])],  # partly
+                   [("x0", [1, 0, 0], [1, 0, 0])]):                                     # free
+        tr = dtqp.transcribe(two_input_problem(bounds, mayer=[("xf", "xf", np.eye(3))]), nt=40, defects=defects)
+        a, b = both(tr)
+        assert on_riccati(a), a.message
+        assert_agree(a, b, tol=1e-9)
+
+
+def test_mayer_terms_on_initial_and_final_values():
+    mayer = [("xf", "xf", np.diag([2.0, 1.0, 0.0])), ("1", "xf", [[0.3, -0.1, 0.2]]), ("x0", "x0", np.eye(3)),
+             ("1", "x0", [[-1.0, 0.0, 0.5]]), ("uf", "uf", np.eye(2)), ("u0", "u0", np.eye(2)), ("1", "1", [[2.0]])]
+    tr = dtqp.transcribe(two_input_problem(mayer=mayer), nt=50, defects="HS")  # x0 free, priced by the Mayer terms
+    a, b = both(tr)
+    assert on_riccati(a), a.message
+    assert_agree(a, b, tol=1e-9)
+
+
+def test_parameters_and_linear_boundary_constraints():
+    G = [[0.0], [1.0], [0.5]]
+    equality = [{"terms": [{"var": "x0", "coef": [1.0, 0, 0]}, {"var": "xf", "coef": [-1.0, 0, 0]}], "b": 0.0},
+                {"terms": [{"var": "xf", "coef": [0, 1.0, 0]}, {"var": "p", "coef": [1.0]}], "b": 0.2},
+                {"terms": [{"var": "x0", "coef": [0, 1.0, 1.0]}, {"var": "u0", "coef": [1.0, 0.0]}], "b": 0.5}]
+    prob = two_input_problem(bounds=[("x0", [None, None, 0.1], [None, None, 0.1])], equality=equality,
+                             mayer=[("xf", "xf", np.eye(3))], n_params=1, G=G)
+    for defects in ("TR", "HS", "RK4"):
+        tr = dtqp.transcribe(prob, nt=40, defects=defects)
+        a, b = both(tr)
+        assert on_riccati(a), a.message
+        assert_agree(a, b, tol=1e-9)
+        assert a.P.shape == (1,)
+
+
+def test_interleaved_ordering_and_scaling_options():
+    tr = dtqp.transcribe(spring_problem(), nt=50, defects="HS", ordering="interleaved")
+    ref = dtqp.solve(tr, solver="kkt")
+    for scaling in (None, False, dtqp.Scaling(x=[10.0, 0.1], u=5.0)):
+        sol = dtqp.solve(tr, solver="riccati", scaling=scaling)
+        assert on_riccati(sol)
+        assert_agree(sol, ref, tol=1e-9)
+
+
+# --------------------------------------------------------------------------------------- co-design use
+def test_envelope_gradient_through_riccati_equals_kkt():
+    tr = dtqp.transcribe(spring_problem(), nt=60, defects="HS")
+    dA = dtqp.ProblemDerivative(A=[[0, 0], [-1.0, 0]], lagrange={1: [[1.0]]})
+    a, b = both(tr)
+    assert on_riccati(a)
+    ga, gb = dtqp.objective_gradient(tr, a, [dA]), dtqp.objective_gradient(tr, b, [dA])
+    np.testing.assert_allclose(ga, gb, rtol=1e-9)
+
+
+def test_update_reuses_the_stage_map():
+    tr = dtqp.transcribe(spring_problem(), nt=40)
+    first = dtqp.solve(tr)
+    assert first.backend == "riccati" and on_riccati(first)
+    backend = tr.backend("riccati")
+    tr.update(spring_problem(k=3.0))
+    second = dtqp.solve(tr)
+    assert (backend.pattern_builds, backend.reuses) == (1, 1)
+    assert_agree(second, dtqp.solve(tr, solver="kkt"), tol=1e-9)
+
+
+# --------------------------------------------------------------------------------------- inequalities
+def test_inactive_inequalities_are_checked_and_returned():
+    tr = dtqp.transcribe(spring_problem(bounds=[("u", [-50.0], [50.0])]), nt=50, defects="TR")
+    a = dtqp.solve(tr)
+    assert on_riccati(a) and "inequalities inactive (checked)" in a.message
+    assert a.certificate.certified
+    ref = dtqp.solve(tr, solver="clarabel", options={"tol": 1e-10})
+    assert abs(a.objective - ref.objective) <= 1e-8 * abs(ref.objective)
+    assert np.all(a.multipliers.bounds == 0)
+
+
+def test_active_inequalities_fall_back_and_say_so():
+    tr = dtqp.transcribe(spring_problem(bounds=[("u", [-0.3], [0.3])]), nt=50, defects="TR")
+    sol = dtqp.solve(tr)
+    assert sol.backend == "riccati" and sol.certificate.certified
+    assert re_search(r"the equality-constrained optimum violates \d+ inequalities/bounds .*; solved by (piqp|clarabel) "
+                     r"instead \(riccati attempt [\d.]+ ms, (piqp|clarabel) [\d.]+ ms\)", sol.message)
+    assert sol.info["riccati"]["fallback"] in ("piqp", "clarabel")
+    ref = dtqp.solve(tr, solver="clarabel", options={"tol": 1e-10})
+    assert abs(sol.objective - ref.objective) <= 1e-6 * abs(ref.objective)
+    with pytest.raises(ValidationError, match=r"qp must suit the riccati sweep when options\.native\['fallback'\] is "
+                                              r"None; the equality-constrained optimum violates"):
+        dtqp.solve(tr, solver="riccati", options={"native": {"fallback": None}})
+
+
+def re_search(pattern, text):
+    import re
+    return re.search(pattern, text) is not None
+
+
+# ------------------------------------------------------------------------------------- unsupported QPs
+def test_unsupported_couplings_fall_back_to_kkt_with_the_reason():
+    periodic = [("x0", "x0", np.eye(2)), ("xf", "xf", np.eye(2)), ("x0", "xf", -2 * np.eye(2))]  # |x0 - xf|²
+    cross = spring_problem().replace(mayer=periodic, bounds=[])
+    path = spring_problem().replace(equality=[{"terms": [{"var": "u", "coef": [1.0]}, {"var": "x", "coef": [0, 1.0]}],
+                                               "b": 0.0}])
+    for prob, reason in ((cross, r"the Hessian couples z\[\d+\] and z\[\d+\], which are not in one mesh interval"),
+                         (path, r"equality row \d+ \(equality\[0\]\) involves the node \d+ inside the horizon")):
+        tr = dtqp.transcribe(prob, nt=30, defects="TR")
+        sol = dtqp.solve(tr)
+        assert re_search(f"riccati cannot take this QP: {reason}.*; solved by kkt instead", sol.message), sol.message
+        assert sol.certificate.certified
+        with pytest.raises(ValidationError, match=f"qp must suit the riccati sweep.*{reason}"):
+            dtqp.solve(tr, solver="riccati", options={"native": {"fallback": None}})
+
+
+def test_qp_without_structure_and_not_strictly_convex_inputs():
+    tr = dtqp.transcribe(spring_problem(), nt=20)
+    qp = tr.qp
+    bare = type(qp)(qp.H, qp.f, qp.c0, qp.Aeq, qp.beq, qp.Aineq, qp.bineq, qp.lb, qp.ub, qp.eq_groups)
+    r = get_backend("riccati").solve(bare, SolverOptions())
+    assert r.status is dtqp.Status.OPTIMAL and "qp.structure is None" in r.message and "solved by kkt" in r.message
+    # two identical inputs with no weight: u1 - u2 is free, the input Hessian singular
+    twins = spring_problem().replace(B=[[0, 0], [1, 1]], n_controls=2, lagrange=[("x", "x", np.eye(2)), ("u", "u", np.ones((2, 2)))])
+    sol = dtqp.solve(twins, nt=20, solver="riccati")
+    assert re_search(r"riccati sweep failed: the cost is not strictly convex in the inputs .* at stage \d+.*; "
+                     r"solved by kkt instead", sol.message), sol.message
+
+
+def test_unknown_native_option_and_self_fallback_rejected():
+    tr = dtqp.transcribe(spring_problem(), nt=20)
+    with pytest.raises(ValidationError, match=r"options\.native must hold riccati settings only \['check', 'fallback'\]"):
+        dtqp.solve(tr, solver="riccati", options={"native": {"pivot": 1}})
+    bounded = dtqp.transcribe(spring_problem(bounds=[("u", [-0.3], [0.3])]), nt=20)
+    with pytest.raises(ValidationError, match=r"options\.native\['fallback'\] must name another backend"):
+        dtqp.solve(bounded, solver="riccati", options={"native": {"fallback": "riccati"}})

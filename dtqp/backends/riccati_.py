@@ -1,0 +1,402 @@
+r"""Structure-exploiting LQ backend: a backward Riccati / forward substitution sweep over the mesh stages.
+
+For a single-phase one-step transcription (EF, TR, HS, RK4, ZO defects; any quadrature) the equality-
+constrained QP is solved by exact elimination stage by stage, in ``O(N (n_s + n_v)^3)`` time and ``O(N)``
+memory, without forming the KKT matrix.
+
+**Stage data.** :class:`~dtqp.stages.StageMap` reads the dense stage blocks off the transcribed QP itself
+(``H, f, A_eq, b_eq`` and the layout in ``qp.structure``), so the sweep solves exactly the QP that is
+certified. The scatter map is computed once per sparsity pattern and cached on the backend instance (a
+co-design loop that updates values reuses it). The stage data are the *unscaled* ones
+(``qp.structure.source``): elimination does not need equilibration; the result is returned in the
+coordinates of the (scaled) QP the backend was given, so :func:`dtqp.solve` unscales and certifies it
+exactly as for every other backend.
+
+**Coupled controls, midpoint controls.** TR, HS and RK4 defects involve ``u_{k+1}`` (and HS/RK4 the midpoint
+controls ``um_k``), and midpoint quadratures couple ``x_k, u_k, x_{k+1}, u_{k+1}, um_k``. The stage state is
+therefore augmented with the node control and the input is what interval ``k`` adds:
+
+.. math::  s̃_k = (x_k, u_k, p, 1, ν),\qquad v_k = (u_{k+1}, um_k),\qquad w_k = [s̃_k; v_k].
+
+Defect ``k``, ``E1_k x_{k+1} + Ew_k w_k = 0``, gives ``x_{k+1} = X_k w_k`` with ``X_k = -E1_k^{-1} Ew_k``
+(``E1 = I + O(h)``; ``I`` exactly for EF, ZO and RK4), and ``u_{k+1}`` is a component of ``v_k``; the
+constants ``p, 1, ν`` are carried unchanged. So ``s̃_{k+1} = F_k w_k``. The cost of interval ``k`` is
+``½ w_kᵀ L_k w_k`` with ``L_k`` the node block plus the midpoint couplings, ``L_k += C_k X_k + (C_k X_k)ᵀ``
+for the Hessian entries ``C_k`` between ``w_k`` and ``x_{k+1}`` (node ``k + 1``'s own block stays with
+stage ``k + 1``).
+
+**Parameters, linear terms, boundary rows.** ``p`` and the constant 1 (which carries ``f`` and ``b_eq``) are
+constant augmented states. Boundary equality rows (fixed ``x0``/``xf``/``u0``/``uf``/``p``, linear boundary
+constraints ``C_0 σ + C_N s_N = e`` with ``σ = (x_0, u_0, p)``) are dualized: the multipliers ``ν`` of the rows
+that touch the final node are constant augmented states too, their final-node part ``νᵀ C_N s_N`` sits in
+the terminal block ``L_N`` (Bryson & Ho's sweep with terminal constraints, §5.3). Rows on ``σ`` only need no
+sweep.
+
+**Backward sweep** (``P_N = L_N``), for ``k = N-1, …, 0``:
+
+.. math::  M = L_k + F_kᵀ P_{k+1} F_k,\quad R̂ = M_{vv} = U^\top U\ (\text{Cholesky}),\quad
+           G_k = R̂^{-1} M_{vs},\quad P_k = M_{ss} - M_{sv} G_k,
+
+``v_k = -G_k s̃_k``. A failed Cholesky (the cost is not strictly convex in the inputs given the state) is
+reported and the QP goes to the fallback. **Stage 0**: ``½ s̃_0ᵀ P_0 s̃_0 + ν_tᵀ(C_{0t} σ - e_t)`` with the
+rows on ``σ``: one small symmetric saddle system in ``(σ, ν_t, ν_i)``. **Forward**: ``s̃_{k+1} = F_k [s̃_k;
+-G_k s̃_k]``.
+
+**Multipliers** (the :mod:`dtqp.qp` convention, so co-design gradients work unchanged): the boundary-row
+multipliers are ``ν``; the defect multipliers ``y_k`` (costates) follow from stationarity in the states,
+``E1_{j-1}ᵀ y_{j-1} = -(g_{x_j} + Ew_{j,x}ᵀ y_j)``, ``g = H z + f``, for ``j = N, …, 1`` (with the final
+boundary rows at ``j = N``).
+
+**Inequalities.** Bounds and inequality rows are first ignored. If the equality-constrained optimum satisfies
+them (relative violation ``≤ tol`` on the QP given), it is optimal with zero inequality multipliers and is
+returned. Otherwise — and for QPs the sweep cannot take (no ``qp.structure``, path equality constraints,
+Hessian couplings across intervals such as a Mayer term ``x0ᵀ M xf``, an LP) — the QP is solved by a generic
+backend: ``kkt`` without inequalities, else PIQP when installed, else Clarabel (Clarabel for LPs). The
+result's message names the reason and both times; ``info["riccati"]`` holds the measurements.
+
+Native options: ``fallback`` (a backend name, or ``None`` to raise :class:`~dtqp.errors.ValidationError`
+instead of falling back), ``check`` (``True``: measure the KKT residual of the sweep on the unscaled QP
+for the status; ``False`` trusts the factorization).
+"""
+from __future__ import annotations
+
+import contextlib
+import time
+from typing import Any, ClassVar
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import NDArray
+from scipy.linalg.lapack import dpotrf, dpotrs
+
+from ..errors import ValidationError
+from ..qp import QPData
+from ..stages import StageData, StageMap, UnsupportedStructure
+from . import available_backends, get_backend, register_backend
+from ._common import options_or_default
+from .base import Backend, BackendResult, SolverOptions, Status, WarmStart
+
+_NATIVE = {"fallback", "check"}
+_DEFAULT = object()
+
+
+class _SweepFailed(ArithmeticError):
+    """The sweep could not eliminate a stage (not strictly convex in the inputs, singular defect block)."""
+
+
+@register_backend
+class RiccatiBackend(Backend):
+    """Backward Riccati / forward substitution over stages (see the module docstring)."""
+
+    name: ClassVar[str] = "riccati"
+    package: ClassVar[str] = "scipy"
+    extra: ClassVar[str] = ""
+    supports_inequalities: ClassVar[bool] = True  # checked, else a stated fallback
+    supports_warm_start: ClassVar[bool] = False
+
+    def __init__(self) -> None:
+        self._map: StageMap | None = None
+        self._fallbacks: dict[str, Backend] = {}
+        self.pattern_builds = 0
+        self.reuses = 0
+
+    def solve(self, qp: QPData, options: SolverOptions | None = None,
+              warm_start: WarmStart | None = None) -> BackendResult:
+        """Solve ``qp`` by the stage sweep, or by the stated fallback (``warm_start`` goes to the fallback)."""
+        options = options_or_default(options)
+        unknown = sorted(set(options.native) - _NATIVE)
+        if unknown:
+            raise ValidationError(f"options.native must hold riccati settings only {sorted(_NATIVE)}; got unknown "
+                                  f"{unknown}")
+        fallback = options.native.get("fallback", _DEFAULT)
+        start = time.perf_counter()
+        info: dict[str, Any] = {}
+        try:
+            z, y_eq, rel = self._sweep(qp, bool(options.native.get("check", True)), info)
+        except UnsupportedStructure as exc:
+            return self._fall_back(qp, options, warm_start, fallback, f"riccati cannot take this QP: {exc}",
+                                   start, info)
+        except _SweepFailed as exc:
+            return self._fall_back(qp, options, warm_start, fallback, f"riccati sweep failed: {exc}", start, info)
+        t_sweep = time.perf_counter() - start
+        tol = float(options.tol)
+        if rel > np.sqrt(tol):
+            return self._fall_back(qp, options, warm_start, fallback,
+                                   f"riccati residual {rel:.1e} exceeds sqrt(tol)", start, info)
+        # the point in the coordinates of the QP we were given (scaled by dtqp.solve)
+        y_in, mu = np.zeros(qp.Aineq.shape[0]), np.zeros(qp.n)
+        scaling = qp.structure.scaling if qp.structure is not None else None
+        if scaling is not None:
+            z, y_eq, y_in, mu = scaling.scale_solution(z, y_eq, y_in, mu)
+        violation = _inequality_violation(qp, z)
+        info["inequality_violation"] = violation
+        if violation > tol:
+            n_viol = int(np.sum(qp.Aineq @ z - qp.bineq > tol) + np.sum(qp.lb - z > tol) + np.sum(z - qp.ub > tol))
+            return self._fall_back(qp, options, warm_start, fallback,
+                                   f"the equality-constrained optimum violates {n_viol} inequalities/bounds "
+                                   f"(relative violation {violation:.1e} > tol {tol:.0e})", start, info,
+                                   t_riccati=t_sweep)
+        elapsed = time.perf_counter() - start
+        status = Status.OPTIMAL if rel <= tol else Status.OPTIMAL_INACCURATE
+        extra = "" if not qp.has_inequalities else "; inequalities inactive (checked)"
+        msg = f"riccati: {info['dims']}, relative residual {rel:.1e}{extra}"
+        return BackendResult(status, z, y_eq, y_in, mu, iterations=1, solve_time=elapsed, message=msg,
+                             info={"riccati": info})
+
+    # -- the sweep -------------------------------------------------------------------------------------
+    def _stage_map(self, qp: QPData, source: QPData) -> StageMap:
+        if self._map is not None and self._map.layout is qp.structure.layout and self._map.matches(source):
+            self.reuses += 1
+        else:
+            self._map = StageMap(qp.structure, source)
+            self.pattern_builds += 1
+        return self._map
+
+    def _sweep(self, qp: QPData, check: bool, info: dict[str, Any]) -> tuple[NDArray, NDArray, float]:
+        if qp.structure is None:
+            raise UnsupportedStructure("qp.structure is None (the QP was not built by dtqp.Transcription)")
+        source = qp.structure.source or qp
+        if np.iscomplexobj(source.H.data) or np.iscomplexobj(source.f):
+            raise UnsupportedStructure("the QP has complex data")
+        with _single_thread_blas():
+            t0 = time.perf_counter()
+            smap = self._stage_map(qp, source)
+            data = smap.extract(source)
+            t1 = time.perf_counter()
+            z, y_eq, rel = riccati_sweep(data, smap, source, check)
+            t2 = time.perf_counter()
+        d = data.dims
+        info.update(extract=t1 - t0, sweep=t2 - t1, check=time.perf_counter() - t2, reused=self.reuses > 0,
+                    dims=f"{d.N} stages, state {d.ns} (x {d.nx}, u {d.nu}, p {d.n_p}, 1, nu {d.mt}), "
+                         f"input {d.nv}", relative_residual=rel)
+        return z, y_eq, rel
+
+    # -- fallback --------------------------------------------------------------------------------------
+    def _fall_back(self, qp: QPData, options: SolverOptions, warm_start: WarmStart | None, fallback: Any,
+                   reason: str, start: float, info: dict[str, Any], t_riccati: float | None = None
+                   ) -> BackendResult:
+        if fallback is None:
+            raise ValidationError(f"qp must suit the riccati sweep when options.native['fallback'] is None; {reason}")
+        name = generic_backend(qp) if fallback is _DEFAULT else str(fallback).lower()
+        if name == self.name:
+            raise ValidationError("options.native['fallback'] must name another backend; got 'riccati'")
+        backend = self._fallbacks.get(name) or self._fallbacks.setdefault(name, get_backend(name))
+        attempt = time.perf_counter() - start
+        opts = SolverOptions(options.tol, options.max_iter, options.time_limit, options.verbose, {})
+        result = backend.solve(qp, opts, warm_start)
+        info.update(reason=reason, attempt=attempt, fallback=name, fallback_time=result.solve_time)
+        result.message = (f"{reason}; solved by {name} instead (riccati attempt {attempt * 1e3:.1f} ms, {name} "
+                          f"{result.solve_time * 1e3:.1f} ms)" + (f"; {result.message}" if result.message else ""))
+        result.info = {"riccati": info, "fallback": name, "native": result.info}
+        result.solve_time = time.perf_counter() - start
+        return result
+
+
+_CONTROLLER: list = []
+
+
+def _single_thread_blas() -> contextlib.AbstractContextManager:
+    """Limit BLAS to one thread during the sweep (its products are 40x40: threads only add overhead, 1.5-2x on
+    2 cores). Uses ``threadpoolctl`` when installed, else does nothing (set ``OPENBLAS_NUM_THREADS=1``)."""
+    if not _CONTROLLER:
+        try:
+            from threadpoolctl import ThreadpoolController
+            _CONTROLLER.append(ThreadpoolController())
+        except ImportError:
+            _CONTROLLER.append(None)
+    controller = _CONTROLLER[0]
+    return contextlib.nullcontext() if controller is None else controller.limit(limits=1, user_api="blas")
+
+
+def generic_backend(qp: QPData) -> str:
+    """The generic backend for a QP: ``kkt`` without inequalities, Clarabel for LPs, else PIQP (or Clarabel)."""
+    if not qp.has_inequalities:
+        return "kkt"
+    if qp.H.nnz == 0 or not np.any(qp.H.data):
+        return "clarabel"
+    return "piqp" if "piqp" in available_backends() else "clarabel"
+
+
+def riccati_sweep(data: StageData, smap: StageMap, qp: QPData, check: bool = True
+                  ) -> tuple[NDArray, NDArray, float]:
+    """Solve the equality-constrained stage QP (see the module docstring).
+
+    Returns ``z``, ``y_eq`` of ``qp`` and, with ``check``, the relative KKT residual (measured stage by stage,
+    as the ``kkt`` backend measures it on the sparse QP; ``0.0`` without ``check``).
+    """
+    d = data.dims
+    N, nx, nu, nm, ns, nv, nw = d.N, d.nx, d.nu, d.nm, d.ns, d.nv, d.nw
+    # dynamics x_{k+1} = X_k w_k, X_k = -E1_k^{-1} Ew_k (one factorization when all E1_k are equal) --------
+    E1 = data.E1
+    blocks, group = _distinct_blocks(E1)
+    if blocks.shape[0] == 1 and np.array_equal(blocks[0], np.eye(nx)):
+        solve_E1 = None  # E1 = I (EF, ZO, RK4)
+        X = -data.Ew
+    elif blocks.shape[0] <= max(1, N // 8):  # few distinct blocks (equidistant mesh): one inverse each
+        members = [np.flatnonzero(group == g) for g in range(blocks.shape[0])]
+        try:
+            inverses = np.linalg.inv(blocks)
+        except np.linalg.LinAlgError as exc:
+            raise _SweepFailed("a defect block E1 (coefficient of x_{k+1}) is singular") from exc
+        X = np.empty_like(data.Ew)
+        for inv, idx in zip(inverses, members):
+            X[idx] = np.matmul(-inv, data.Ew[idx])
+
+        def solve_E1(b: NDArray) -> NDArray:  # E1_k^{-T} b_k for every k
+            out = np.empty_like(b)
+            for inv, idx in zip(inverses, members):
+                out[idx] = b[idx] @ inv
+            return out
+    else:
+        try:
+            X = -np.linalg.solve(E1, data.Ew)
+        except np.linalg.LinAlgError as exc:
+            raise _SweepFailed("a defect block E1 (coefficient of x_{k+1}) is singular") from exc
+
+        def solve_E1(b: NDArray) -> NDArray:
+            return np.linalg.solve(np.swapaxes(E1, 1, 2), b[:, :, None])[:, :, 0]
+    if not np.all(np.isfinite(X)):
+        raise _SweepFailed("a defect block E1 (coefficient of x_{k+1}) is singular")
+    L = data.L
+    if data.Cx is not None:
+        CX = np.matmul(data.Cx, X)
+        L[:N] += CX + np.swapaxes(CX, 1, 2)
+        del CX
+    # backward sweep -------------------------------------------------------------------------------------
+    F = np.zeros((ns, nw))
+    F[nx:nx + nu, ns:ns + nu] = np.eye(nu)
+    c = np.arange(nx + nu, ns)
+    F[c, c] = 1.0
+    G = np.empty((N, nv, ns))
+    P = np.array(L[N, :ns, :ns])
+    for k in range(N - 1, -1, -1):
+        F[:nx] = X[k]
+        M = F.T @ (P @ F)
+        M += L[k]
+        if nv:
+            U, info = dpotrf(M[ns:, ns:])
+            if info != 0:
+                raise _SweepFailed(f"the cost is not strictly convex in the inputs (u_{{k+1}}, um_k) at stage {k} "
+                                   f"(Cholesky pivot {info} of the {nv}x{nv} input Hessian)")
+            Gk, _ = dpotrs(U, M[ns:, :ns])
+            G[k] = Gk
+            P = M[:ns, :ns] - M[:ns, ns:] @ Gk
+        else:
+            P = M[:ns, :ns]
+    # stage 0: σ = (x_0, u_0, p), ν_t, ν_i -----------------------------------------------------------
+    n0, one, mt, mi = d.n0, d.one, d.mt, data.C0i.shape[0]
+    t = slice(d.nu_start, ns)
+    size = n0 + mt + mi
+    K0 = np.zeros((size, size))
+    K0[:n0, :n0] = P[:n0, :n0]
+    K0[:n0, n0:n0 + mt] = P[:n0, t] + data.C0t.T
+    K0[n0:n0 + mt, :n0] = P[t, :n0] + data.C0t
+    K0[n0:n0 + mt, n0:n0 + mt] = P[t, t]
+    K0[:n0, n0 + mt:] = data.C0i.T
+    K0[n0 + mt:, :n0] = data.C0i
+    rhs = np.concatenate([-P[:n0, one], data.et - P[t, one], data.ei])
+    try:
+        sol0 = np.linalg.solve(K0, rhs)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise _SweepFailed(f"the first-stage system ({size}x{size}) is singular: the boundary rows are "
+                           "inconsistent or redundant, or the cost is not strictly convex in (x0, u0, p)") from exc
+    if not np.all(np.isfinite(sol0)):
+        raise _SweepFailed("the first-stage system gave a non-finite solution")
+    # forward substitution ------------------------------------------------------------------------------
+    W = np.empty((N + 1, nw))
+    W[:, :n0] = 0.0
+    W[0, :n0] = sol0[:n0]
+    W[:, one] = 1.0
+    W[:, t] = sol0[n0:n0 + mt]
+    W[:, nx + nu:n0] = sol0[nx + nu:n0]
+    W[N, ns:] = 0.0
+    for k in range(N):
+        s = W[k, :ns]
+        W[k, ns:] = -(G[k] @ s)
+        W[k + 1, :nx] = X[k] @ W[k]
+        W[k + 1, nx:nx + nu] = W[k, ns:ns + nu]
+    lay = smap.layout
+    z = np.zeros(qp.n)
+    z[lay.x] = W[:, :nx]
+    z[lay.u] = W[:, nx:nx + nu]
+    if nm:
+        z[lay.um] = W[:N, ns + nu:ns + nu + nm]
+    z[lay.p] = W[0, nx + nu:n0]
+    # multipliers ------------------------------------------------------------------------------------
+    y_eq = np.zeros(qp.Aeq.shape[0])
+    y_eq[smap.final_rows] = sol0[n0:n0 + mt]
+    y_eq[smap.initial_rows] = sol0[n0 + mt:]
+    g = qp.H @ z + qp.f
+    gx = g[lay.x]  # (N + 1, nx)
+    if mt:  # final boundary rows on x_N
+        gx[N] += np.asarray(qp.Aeq[smap.final_rows][:, lay.x[N]].T @ y_eq[smap.final_rows]).ravel()
+    # with ȳ_j = E1_{j-1}ᵀ y_{j-1}: ȳ_j = -g_{x_j} + X_{j,x}ᵀ ȳ_{j+1}  (X_{j,x} = -E1_j^{-1} Ex_j)
+    Xx = X[:, :, :nx]
+    ybar = np.empty((N, nx))
+    ybar[N - 1] = -gx[N]
+    for j in range(N - 1, 0, -1):
+        ybar[j - 1] = Xx[j].T @ ybar[j] - gx[j]
+    y = ybar if solve_E1 is None else solve_E1(ybar)
+    y_eq[smap.defect_rows] = y.ravel()
+    rel = _stage_residual(data, smap, qp, W, g, y, sol0) if check else 0.0
+    return z, y_eq, rel
+
+
+def _stage_residual(data: StageData, smap: StageMap, qp: QPData, W: NDArray, g: NDArray, y: NDArray,
+                    sol0: NDArray) -> float:
+    """``max`` of the relative stationarity ``|Hz + f + A_eqᵀy|`` and equality ``|A_eq z - b_eq|`` residuals,
+    with ``A_eq z`` and ``A_eqᵀ y`` evaluated from the stage blocks (no sparse products)."""
+    d = data.dims
+    N, nx, nu, n0, ns = d.N, d.nx, d.nu, d.n0, d.ns
+    t = slice(d.nu_start, ns)
+    nut, nui = sol0[n0:n0 + d.mt], sol0[n0 + d.mt:]
+    sigma = W[0, :n0]
+    LNt = data.L[N, t, :ns]
+    # A_eq z - b_eq (b_eq is in the 1 column of Ew; the final rows' x_N, u_N part sits in L[N]'s ν rows)
+    e1x = np.matmul(data.E1, W[1:, :nx, None])[:, :, 0]
+    ewx = np.matmul(data.Ew, W[:N, :, None])[:, :, 0]
+    r_def = e1x + ewx
+    r_t = data.C0t @ sigma + LNt @ W[N, :ns] - data.et
+    r_i = data.C0i @ sigma - data.ei
+    b_scale = max(np.max(np.abs(qp.beq), initial=0), np.max(np.abs(e1x), initial=0))
+    r_eq = max(np.max(np.abs(r_def), initial=0), np.max(np.abs(r_t), initial=0), np.max(np.abs(r_i), initial=0))
+    # A_eqᵀ y, scattered from the stages
+    n = qp.n
+    lay = smap.layout
+    ATy = np.bincount(smap.wz.ravel(), np.matmul(y[:, None, :], data.Ew).ravel(), n + 1)[:n]
+    ATy += np.bincount(lay.x[1:].ravel(), np.matmul(y[:, None, :], data.E1).ravel(), n)
+    sig_index = np.concatenate([lay.x[0], lay.u[0], lay.p])
+    ATy[sig_index] += data.C0t.T @ nut + data.C0i.T @ nui
+    node_N = np.concatenate([lay.x[N], lay.u[N]])
+    ATy[node_N] += LNt[:, :nx + nu].T @ nut
+    stat = np.max(np.abs(g + ATy), initial=0)
+    f_scale = max(np.max(np.abs(qp.f), initial=0), np.max(np.abs(g - qp.f), initial=0), np.max(np.abs(ATy), initial=0))
+    return float(max(stat / (1.0 + f_scale), r_eq / (1.0 + b_scale)))
+
+
+def _distinct_blocks(E: NDArray) -> tuple[NDArray, NDArray]:
+    """The distinct blocks of ``E`` ``(N, n, n)`` and the group of each (exact equality; an equidistant mesh
+    gives a handful, from the rounding of ``h``). A fingerprint of the bits groups, an exact comparison confirms;
+    if it does not, every block is its own group."""
+    N = E.shape[0]
+    if N == 0:
+        return E, np.zeros(0, np.intp)
+    flat = np.ascontiguousarray(E.reshape(N, -1))
+    odd = np.random.default_rng(0).integers(1, 2**62, flat.shape[1], dtype=np.uint64) | np.uint64(1)
+    keys = (flat.view(np.uint64) * odd).sum(axis=1)  # exact integer fingerprint of the bits (mod 2^64)
+    _, first, group = np.unique(keys, return_index=True, return_inverse=True)
+    group = group.ravel()
+    if first.size < N and not np.array_equal(flat, flat[first][group]):
+        return E, np.arange(N)
+    return E[first], group
+
+
+def _inequality_violation(qp: QPData, z: NDArray) -> float:
+    """Largest violation of ``A_in z ≤ b_in, lb ≤ z ≤ ub`` relative to ``1 + max|b|`` (as the certificate)."""
+    if not qp.has_inequalities:
+        return 0.0
+    finite = lambda v: np.max(np.abs(np.where(np.isfinite(v), v, 0)), initial=0)  # noqa: E731
+    scale = 1.0 + max(np.max(np.abs(qp.bineq), initial=0), finite(qp.lb), finite(qp.ub))
+    worst = max(np.max(qp.Aineq @ z - qp.bineq, initial=0), np.max(qp.lb - z, initial=0),
+                np.max(z - qp.ub, initial=0))
+    return float(worst) / scale
