@@ -199,3 +199,6 @@ def main(argv: Sequence[str] | None = None) -> int:
                                 for lp in data["loops"]]
         print(f"rail-codesign {args.command}: wrote {args.out} {json.dumps(summary)}")
     return 0
+
+
+from . import study_cli  # noqa: E402,F401  (registers the co-design subcommands)

@@ -1,0 +1,143 @@
+"""``rail-codesign study``: the Table 4.3 study (S1–S5) on the default car, with results.json and figures.
+
+Registered into :mod:`railmodels.cli` on import. Figures (PNG, matplotlib imported lazily): the secondary
+lateral damper forces of the leading and trailing bogie (thesis Fig. 4.10), the performance-index integrand
+over time (Fig. 4.11), car-body lateral and yaw accelerations (Fig. 4.7) and the control trajectories.
+"""
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import dtqp
+
+from .cli import Subcommand, _out_dir, _write_json, register
+from .studies import CaseResult, LQCase, StudyConfig, check_orderings, secondary_study
+
+QUICK = {"nt": 101, "horizon": 1.0}
+
+
+def _configure(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--nt", type=int, default=None, help="mesh points (default 301; 101 with --quick)")
+    p.add_argument("--horizon", type=float, default=None, help="horizon T [s] (default 3; 1 with --quick)")
+    p.add_argument("--speed", type=float, default=None, help="speed [m/s] (default: the study speed, 80)")
+    p.add_argument("--track", default="periodic", help="'periodic' or a spectrum name (ore-high, fra-5, ...)")
+    p.add_argument("--solver", default=None, help="dtqp backend for the QP cases (default: dtqp's choice)")
+    p.add_argument("--force-bound", type=float, default=None, help="actuator force limit [N] (default none)")
+    p.add_argument("--quick", action="store_true", help="a coarse mesh and short horizon (seconds)")
+    p.add_argument("--no-plot", action="store_true", help="do not write the PNG figures")
+
+
+def config_from_args(args: argparse.Namespace) -> StudyConfig:
+    nt = args.nt or (QUICK["nt"] if args.quick else StudyConfig.nt)
+    horizon = args.horizon or (QUICK["horizon"] if args.quick else StudyConfig.horizon)
+    return StudyConfig(model="17dof", speed=args.speed, track=args.track, horizon=horizon, nt=nt,
+                       solver=args.solver, force_bound=args.force_bound)
+
+
+def table(cases: dict[str, CaseResult]) -> str:
+    """The Table 4.3 analogue as text."""
+    lines = [f"{'case':18s} {'objective':>12s} {'k_sx [N/m]':>11s} {'k_sy [N/m]':>11s} {'k_sz [N/m]':>11s} "
+             f"{'status':>18s} {'time [s]':>8s}"]
+    for name, c in cases.items():
+        p = c.plant
+        lines.append(f"{name:18s} {c.objective:12.4e} {p['k_sx']:11.3e} {p['k_sy']:11.3e} {p['k_sz']:11.3e} "
+                     f"{c.status:>18s} {c.solve_time:8.2f}")
+    return "\n".join(lines)
+
+
+def _run(args: argparse.Namespace) -> dict[str, Any]:
+    out = _out_dir(args)
+    cfg = config_from_args(args)
+    start = time.perf_counter()
+    cases = secondary_study(cfg, verbose=0 if args.quiet else 1)
+    orderings = check_orderings(cases)
+    data = {"cases": {name: c.as_dict() for name, c in cases.items()},
+            "vehicle": cfg.vehicle_model("active").vehicle.name, "speed": cfg.v, "track": cfg.track,
+            "horizon": cfg.horizon, "mesh": {"nt": cfg.nt, "kind": "ED", "defects": "TR", "quadrature": "CTR"},
+            "orderings": orderings,
+            "improvement": {"S5/S4": cases["S5"].objective / cases["S4"].objective,
+                            "S5/S1_nested": cases["S5"].objective / cases["S1_nested"].objective},
+            "total_time": time.perf_counter() - start}
+    _write_json(out / "results.json", data)
+    if not args.no_plot:
+        write_figures(cfg, cases, out)
+    if not args.quiet:
+        print(table(cases))
+        for o in orderings:
+            print(f"  {o['ordering']:30s} {'holds' if o['holds'] else 'FAILS'}  ({o['reason']})")
+    return data
+
+
+def case_outputs(cfg: StudyConfig, name: str, case: CaseResult, outputs: list[str]) -> dict[str, np.ndarray]:
+    """Named outputs (``acc:y_c``, ``damper:sy_t1_r``, ...) along a case's optimal trajectory."""
+    variant = "passive" if name == "S5" else "active"
+    lq = LQCase(cfg, variant, list(case.plant))
+    sol = case.solution
+    w, wd = lq.model.disturbance(lq.track, sol.t)
+    res = {}
+    for out in outputs:
+        om = lq.model.output(out, case.plant)
+        C, D, F, Fd = (np.atleast_2d(m) for m in (om.C, om.D, om.F, om.F_d))
+        u = sol.U if sol.U.shape[1] else np.zeros((sol.t.size, D.shape[1]))
+        res[out] = sol.X @ C.T + u @ D.T + w @ F.T + wd @ Fd.T
+    return res
+
+
+def write_figures(cfg: StudyConfig, cases: dict[str, CaseResult], out: Path) -> None:
+    import matplotlib
+    import matplotlib.pyplot as plt
+
+    if matplotlib.get_backend().lower() not in ("agg", "pdf", "svg", "ps", "cairo"):
+        plt.switch_backend("Agg")
+    slots = ["sy_t1_r", "sy_t2_r"]
+    figs = {"fig4_10_damper_forces.png": ([f"damper:{s}" for s in slots], "secondary lateral force [N]"),
+            "fig4_7_carbody_accelerations.png": (["acc:y_c", "acc:psi_c"], "car-body acceleration")}
+    for filename, (names, ylabel) in figs.items():
+        fig, axes = plt.subplots(len(names), 1, sharex=True, figsize=(8, 2.6 * len(names)))
+        for name, c in cases.items():
+            if c.solution is None or not c.solution.status.is_optimal:
+                continue
+            values = case_outputs(cfg, name, c, names)
+            for ax, nm in zip(axes, names):
+                ax.plot(c.solution.t, values[nm][:, 0], label=name)
+                ax.set_ylabel(nm)
+        axes[0].legend(fontsize=8)
+        axes[-1].set_xlabel("t [s]")
+        fig.suptitle(ylabel)
+        fig.tight_layout()
+        fig.savefig(out / filename, dpi=110)
+        plt.close(fig)
+    fig, ax = plt.subplots(figsize=(8, 3))
+    for name, c in cases.items():
+        if c.solution is None or not c.solution.status.is_optimal:
+            continue
+        lq = LQCase(cfg, "passive" if name == "S5" else "active", list(c.plant))
+        problem, _ = lq.problem(list(c.plant.values()))
+        sol = c.solution
+        ax.semilogy(sol.t, np.maximum(dtqp.evaluate_objective(problem, sol.t, sol.X, sol.U, sol.P), 1e-16),
+                    label=name)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("index integrand")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "fig4_11_index_integrand.png", dpi=110)
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(8, 3))
+    for name in ("S1_nested", "S4"):
+        c = cases.get(name)
+        if c is not None and c.solution is not None and c.solution.U.size:
+            ax.plot(c.solution.t, c.solution.U[:, 0], label=f"{name} u[sy_t1_r]")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("actuator force [N]")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "controls.png", dpi=110)
+    plt.close(fig)
+
+
+register(Subcommand("study", "the S1-S5 co-design study of the 17-DOF car (thesis Table 4.3)", _configure, _run))
