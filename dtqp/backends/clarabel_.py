@@ -9,7 +9,10 @@ the nonnegative cone. Clarabel's stationarity ``P z + q + Aᵀ w = 0`` with ``w 
 
 Options: ``tol`` → ``tol_feas``, ``tol_gap_abs``, ``tol_gap_rel``; ``max_iter`` → ``max_iter``;
 ``time_limit`` → ``time_limit``; ``verbose`` → ``verbose``; ``native`` → any ``DefaultSettings`` attribute
-(unknown names raise :class:`~dtqp.errors.ValidationError`). No warm start (interior point).
+(unknown names raise :class:`~dtqp.errors.ValidationError`). No warm start (interior point). Structure
+reuse: the instance keeps the ``DefaultSolver`` and calls its ``update(P=, q=, A=, b=)`` when ``P`` and the
+cone-form ``A`` keep their sparsity pattern, the cone sizes and settings are unchanged and Clarabel allows
+data updates (``cache.setups`` / ``cache.updates`` count what happened); this skips the symbolic setup.
 """
 from __future__ import annotations
 
@@ -18,9 +21,10 @@ from typing import ClassVar
 
 import numpy as np
 
+from ..errors import ValidationError
 from ..qp import QPData
 from . import register_backend
-from ._common import import_solver, options_or_default, set_attributes
+from ._common import PatternCache, import_solver, options_or_default, set_attributes
 from ._convert import cone_form, split_two_sided, two_sided, upper_triangle
 from .base import Backend, BackendError, BackendResult, SolverOptions, Status, WarmStart
 
@@ -51,6 +55,9 @@ class ClarabelBackend(Backend):
     supports_inequalities: ClassVar[bool] = True
     supports_warm_start: ClassVar[bool] = False
 
+    def __init__(self) -> None:
+        self.cache = PatternCache()
+
     def solve(
         self, qp: QPData, options: SolverOptions | None = None, warm_start: WarmStart | None = None
     ) -> BackendResult:
@@ -65,26 +72,39 @@ class ClarabelBackend(Backend):
         if cf.upper.size + cf.lower.size:
             cones.append(clarabel.NonnegativeConeT(cf.upper.size + cf.lower.size))
 
-        settings = clarabel.DefaultSettings()
-        settings.verbose = bool(options.verbose)
-        settings.max_iter = int(options.max_iter)
-        settings.tol_feas = settings.tol_gap_abs = settings.tol_gap_rel = float(options.tol)
-        if options.time_limit is not None:
-            settings.time_limit = float(options.time_limit)
-        set_attributes(settings, options.native, "clarabel")
+        key = {"verbose": bool(options.verbose), "max_iter": int(options.max_iter), "tol": float(options.tol),
+               "time_limit": options.time_limit, "native": dict(options.native),
+               "cones": (cf.zero.size, cf.upper.size + cf.lower.size)}
+        P, q = upper_triangle(qp.H), np.asarray(qp.f, dtype=float)
 
         start = time.perf_counter()
+        reuse = self.cache.hit(key, P, cf.A) and self.cache.solver.is_data_update_allowed()
         try:
-            solver = clarabel.DefaultSolver(upper_triangle(qp.H), qp.f.astype(float), cf.A, cf.b, cones, settings)
-            sol = solver.solve()
+            if reuse:
+                self.cache.solver.update(P=P, q=q, A=cf.A, b=cf.b)
+                self.cache.updates += 1
+            else:
+                self.cache.clear()
+                settings = clarabel.DefaultSettings()
+                settings.verbose = bool(options.verbose)
+                settings.max_iter = int(options.max_iter)
+                settings.tol_feas = settings.tol_gap_abs = settings.tol_gap_rel = float(options.tol)
+                if options.time_limit is not None:
+                    settings.time_limit = float(options.time_limit)
+                set_attributes(settings, options.native, "clarabel")
+                self.cache.store(clarabel.DefaultSolver(P, q, cf.A, cf.b, cones, settings), key, P, cf.A)
+            sol = self.cache.solver.solve()
+        except ValidationError:
+            raise
         except Exception as exc:  # the Rust core raises plain exceptions (e.g. PanicException)
+            self.cache.clear()
             raise BackendError(f"clarabel failed on a QP with n={qp.n}, m={ts.m}: {exc}") from exc
         elapsed = time.perf_counter() - start
 
         status = STATUS_MAP.get(str(sol.status).split(".")[-1], Status.SOLVER_ERROR)
         result = BackendResult(
             status=status, z=None, iterations=int(sol.iterations), solve_time=elapsed,
-            message=f"clarabel: {sol.status}", info=sol,
+            message=f"clarabel: {sol.status}" + (" (updated cached setup)" if reuse else ""), info=sol,
         )
         if status.is_optimal or status in (Status.MAX_ITERATIONS, Status.TIME_LIMIT, Status.NUMERICAL_ERROR):
             z = np.array(sol.x, dtype=float)

@@ -306,7 +306,7 @@ def perturbed(qp: QPData, rng: np.random.Generator) -> QPData:
                   bineq=qp.bineq + 0.05, lb=qp.lb - 0.05, ub=qp.ub + 0.05)
 
 
-@pytest.mark.parametrize("name", ["osqp", "piqp"])
+@pytest.mark.parametrize("name", ["osqp", "piqp", "clarabel"])
 def test_structure_reuse_updates_cached_solver(name, rng):
     backend = make(name)
     qp1 = random_qp(rng)
@@ -317,7 +317,9 @@ def test_structure_reuse_updates_cached_solver(name, rng):
     assert (backend.cache.setups, backend.cache.updates) == (1, 1)
     assert backend.cache.solver is cached  # the native object was updated, not rebuilt
     assert "updated cached setup" in r2.message
-    assert_same_optimum(qp2, r2, solve(get_backend("clarabel"), qp2))
+    ref = solve(get_backend("clarabel"), qp2)
+    assert ref.message.endswith(f"{ref.info.status}")  # a fresh instance: no cached setup
+    assert_same_optimum(qp2, r2, ref)
     check_kkt(qp2, r2)
     solve(backend, random_qp(rng, n=30))  # new pattern: a fresh setup
     assert (backend.cache.setups, backend.cache.updates) == (2, 1)
