@@ -17,8 +17,11 @@ Backends: qdldl when installed (``pip install dtqp-railmodels[solvers]``), else 
 With qdldl the symbolic factorisation is cached on the instance and reused (``Solver.update``) when the
 next QP has the same sparsity pattern; ``factorizations`` and ``reuses`` count what happened. qdldl's
 ``D`` also gives the inertia: anything other than ``n`` positive and ``m`` negative pivots means ``H`` is
-not positive definite on the null space of ``A`` and raises :class:`~dtqp.errors.NonConvexError` (the splu
-path cannot check this).
+not positive definite on the null space of ``A`` (or that near-zero pivots of a semidefinite ``H`` lost
+their sign). Unless ``native["method"]`` is given, a failed or wrong-inertia LDL is retried with pivoting
+LU (SuperLU), recorded in ``info["fallback_from"]``; :func:`dtqp.solve` checks convexity before any
+backend runs, but a caller using this backend directly on a non-convex QP should pin
+``method="qdldl"`` (then a wrong inertia is a ``NUMERICAL_ERROR`` status naming the inertia).
 
 Status: ``OPTIMAL`` when the refined relative residual is ``≤ tol``; ``OPTIMAL_INACCURATE`` when it is
 ``≤ √tol``; otherwise ``INFEASIBLE`` if the residual sits in the equality rows (``A z = b`` inconsistent,
@@ -35,7 +38,6 @@ from typing import Any, ClassVar
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
-from numpy.typing import NDArray
 
 from ..errors import NonConvexError, ValidationError
 from ..qp import QPData
@@ -81,7 +83,9 @@ class KKTBackend(Backend):
             )
         unknown = sorted(set(options.native) - _NATIVE)
         if unknown:
-            raise ValidationError(f"options.native must hold kkt settings only {sorted(_NATIVE)}; got unknown {unknown}")
+            raise ValidationError(
+                f"options.native must hold kkt settings only {sorted(_NATIVE)}; got unknown {unknown}"
+            )
         if options.time_limit is not None:
             warn_unsupported("kkt", "time_limit (it is a direct method)", options.time_limit)
         delta_rel = float(options.native.get("delta", 1e-10))
@@ -141,9 +145,11 @@ class KKTBackend(Backend):
         rel_stat = np.linalg.norm(r[:n], inf) / (
             1.0 + max(np.linalg.norm(qp.f, inf), np.linalg.norm(Hz, inf), np.linalg.norm(ATy, inf))
         )
-        rel_eq = np.linalg.norm(r[n:], inf) / (1.0 + max(np.linalg.norm(qp.beq, inf), np.linalg.norm(Az, inf))) if m else 0.0
+        eq_scale = 1.0 + max(np.linalg.norm(qp.beq, inf), np.linalg.norm(Az, inf)) if m else 1.0
+        rel_eq = np.linalg.norm(r[n:], inf) / eq_scale if m else 0.0
         rel = max(rel_stat, rel_eq)
-        info = {"method": method, "residuals": norms, "relative_residual": rel, "delta": delta, "reused": self._reused}
+        info = {"method": method, "fallback_from": failures, "residuals": norms, "relative_residual": rel,
+                "delta": delta, "reused": self._reused}
         tol = float(options.tol)
         if rel <= tol:
             status = Status.OPTIMAL

@@ -96,7 +96,8 @@ class PIQPBackend(Backend):
         status = STATUS_MAP.get(name, Status.SOLVER_ERROR)
         r = solver.result
         result = BackendResult(
-            status=status, z=None, iterations=int(r.info.iter), solve_time=elapsed, message=f"piqp: {name}" + (" (updated cached setup)" if reuse else ""), info=r,
+            status=status, z=None, iterations=int(r.info.iter), solve_time=elapsed,
+            message=f"piqp: {name}" + (" (updated cached setup)" if reuse else ""), info=r,
         )
         if status.is_optimal or status is Status.MAX_ITERATIONS:
             result.z = np.array(r.x, dtype=float)

@@ -16,8 +16,9 @@ one (``status``, ``info.status``, ``infostring``; SCS, ProxQP, QPALM, ECOS, CVXO
 found solution is ``OPTIMAL`` (``OPTIMAL_INACCURATE`` if the native status says inaccurate); otherwise the
 native status decides ``INFEASIBLE`` / ``UNBOUNDED`` / ``MAX_ITERATIONS`` / ``TIME_LIMIT``, and without one
 it is ``SOLVER_ERROR``. HiGHS is given the lower triangle of ``H`` (qpsolvers 4.11 passes the full
-matrix, which HiGHS rejects as a non-triangular Hessian on equality-only QPs). HiGHS leaves no status in ``extras``, so its infeasible and unbounded QPs come back
-as ``SOLVER_ERROR`` (``detects_infeasibility = False``).
+matrix, which HiGHS rejects as a non-triangular Hessian on equality-only QPs). HiGHS leaves no status in
+``extras``, so its infeasible and unbounded QPs come back as ``SOLVER_ERROR``
+(``detects_infeasibility = False``).
 
 Options: ``tol``, ``max_iter`` and ``time_limit`` map to the native names in :data:`NATIVE_OPTIONS` for
 the solvers listed there (others keep their own defaults for ``tol`` and ``max_iter``; a ``time_limit``

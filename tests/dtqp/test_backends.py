@@ -21,7 +21,8 @@ from dtqp.qp import QPData
 ALL = backend_names()
 INSTALLED = set(available_backends())
 #: Backends whose infeasible / unbounded QPs come back as SOLVER_ERROR (documented in their modules).
-NO_INFEASIBILITY_DETECTION = {name for name, cls in _REGISTRY.items() if not getattr(cls, "detects_infeasibility", True)}
+NO_INFEASIBILITY_DETECTION = {name for name, cls in _REGISTRY.items()
+                              if not getattr(cls, "detects_infeasibility", True)}
 #: Backends that report an iteration limit as something other than MAX_ITERATIONS / OPTIMAL_INACCURATE.
 MAX_ITER_STATUS = {name: {Status.SOLVER_ERROR} for name in NO_INFEASIBILITY_DETECTION}
 
@@ -62,8 +63,8 @@ def random_qp(rng: np.random.Generator, n: int = 40, m_eq: int = 8, m_in: int = 
         ub = np.where(rng.uniform(size=n) < 0.6, z_feas + rng.uniform(0.0, 0.3, n), np.inf)
     else:
         lb, ub = np.full(n, -np.inf), np.full(n, np.inf)
-    return QPData(H=H, f=f, c0=1.5, Aeq=Aeq, beq=Aeq @ z_feas, Aineq=Ain, bineq=Ain @ z_feas + rng.uniform(0, 0.2, m_in),
-                  lb=lb, ub=ub)
+    bineq = Ain @ z_feas + rng.uniform(0, 0.2, m_in)
+    return QPData(H=H, f=f, c0=1.5, Aeq=Aeq, beq=Aeq @ z_feas, Aineq=Ain, bineq=bineq, lb=lb, ub=ub)
 
 
 def equality_qp(rng: np.random.Generator, n: int = 40, m_eq: int = 12) -> QPData:
