@@ -185,6 +185,14 @@ class StageMap:
         initial_rows = np.setdiff1d(other_rows, final_rows)
         self.final_rows, self.initial_rows = final_rows, initial_rows
         self.dims = dims = StageDims(nx, nu, nm, n_p, final_rows.size, N)
+        # position in w of every variable by its level relative to the interval (<0, node k, um_k, node k+1, >):
+        # >= 0 a position, -2 for x_{k+1} (not in w), -1 not in the interval
+        table = np.full((n, 5), -1, np.int64)
+        for code, column, value in ((_X, 1, comp), (_X, 3, -2 + 0 * comp), (_U, 1, nx + comp),
+                                    (_U, 3, dims.ns + comp), (_UM, 2, dims.ns + nu + comp)):
+            table[kind == code, column] = value[kind == code]
+        table[kind == _P, :] = (nx + nu + comp[kind == _P])[:, None]
+        self._table = table.ravel()
         self.defect_rows = slice(d0, d1)
 
         # defects: E1 (x_{k+1}) and Ew (w_k)
@@ -254,23 +262,9 @@ class StageMap:
     def _positions(self, sel: NDArray, cols: NDArray, base: NDArray) -> tuple[NDArray, NDArray, NDArray]:
         """Position in ``w`` of each variable relative to interval level ``base`` (``2k``), whether it is
         ``x_{k+1}`` (which is not in ``w``) and whether it belongs to the interval at all."""
-        nx, nu, ns = self.dims.nx, self.dims.nu, self.dims.ns
-        kind, comp = self._kind[cols], self._comp[cols]
-        rel = self._level[cols] - base
-        pos = np.full(cols.size, -1, np.int64)
-        is_p = kind == _P
-        pos[is_p] = nx + nu + comp[is_p]
-        m = (kind == _X) & (rel == 0)
-        pos[m] = comp[m]
-        m = (kind == _U) & (rel == 0)
-        pos[m] = nx + comp[m]
-        m = (kind == _U) & (rel == 2)
-        pos[m] = ns + comp[m]
-        m = (kind == _UM) & (rel == 1)
-        pos[m] = ns + nu + comp[m]
-        nxt = (kind == _X) & (rel == 2)
-        ok = (pos >= 0) | nxt
-        return pos, nxt, ok
+        rel = np.clip(self._level[cols] - base, -1, 3) + 1
+        pos = self._table[cols * 5 + rel]
+        return pos, pos == -2, pos != -1
 
     def matches(self, qp: QPData) -> bool:
         return _same_pattern(qp.H, self.H_key) and _same_pattern(qp.Aeq, self.A_key)

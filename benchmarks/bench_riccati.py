@@ -1,0 +1,113 @@
+"""Benchmark: the ``riccati`` stage sweep against the sparse KKT paths on the 34-state, 4-input LQ problem.
+
+The problem is ``bench_lq34.make_problem`` (dense state weight, TR defects, CTR quadrature, fixed x0), in its
+equality-constrained variant (the ``kkt`` backend takes no bounds). For each nt, in one run and side by side:
+
+* ``riccati`` backend: cold (first solve on a transcription: builds the stage scatter map) and warm (same
+  sparsity pattern again, as in a co-design loop) — stage extraction, sweep, multipliers and its residual check;
+* ``kkt`` backend (qdldl LDLᵀ of the quasi-definite KKT matrix, iterative refinement, multipliers), warm;
+* the bare sparse KKT solve of the same QP (one factorization and solve, nothing else; ``bench_lq34.bare_kkt``);
+* cvxpy + Clarabel written by hand, end to end (``bench_lq34.cvxpy_by_hand``);
+* ``dtqp.solve`` end to end (transcription, convexity check, scaling, backend, certificate) with the default
+  (``riccati``) and with ``solver="kkt"``;
+* peak traced memory (``tracemalloc``) of one warm and one cold riccati solve, and per mesh point (linear growth
+  shows as a constant per-point figure; qdldl's C allocations are invisible to tracemalloc, so no kkt column).
+
+Agreement: relative objective difference and max |Δz| of riccati against kkt. Ratios are against the warm
+riccati time of the same nt. Run ``python benchmarks/bench_riccati.py`` (``--nt 250 1000``, ``--skip cvxpy``,
+``--repeat 5``).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import dtqp  # noqa: E402
+from bench_lq34 import NU, NX, bare_kkt, best_of, cvxpy_by_hand, make_problem  # noqa: E402
+from dtqp.backends import SolverOptions, get_backend  # noqa: E402
+
+
+def peak_mb(fn) -> tuple[float, object]:
+    tracemalloc.start()
+    out = fn()
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    return peak / 2**20, out
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--nt", type=int, nargs="+", default=[250, 1000, 4000, 16000])
+    parser.add_argument("--skip", nargs="*", default=[], help="columns to leave out: cvxpy, bare, kkt, solve")
+    parser.add_argument("--repeat", type=int, default=5)
+    args = parser.parse_args(argv)
+    problem, data = make_problem(False)
+    bounded, _ = make_problem(True)
+    opts = SolverOptions()
+    rows = []
+    for nt in args.nt:
+        print(f"\n=== nt = {nt}: {NX} states, {NU} inputs, z has {nt * (NX + NU)} entries ===", flush=True)
+        t_tr, tr = best_of(lambda: dtqp.transcribe(problem, nt=nt), 1)
+        qp = tr.qp
+        ric = get_backend("riccati")
+        t_cold, r = best_of(lambda: ric.solve(qp, opts), 1)  # builds the scatter map
+        t_warm, r = best_of(lambda: ric.solve(qp, opts), args.repeat)
+        parts = r.info["riccati"]
+        mem_warm, _ = peak_mb(lambda: ric.solve(qp, opts))
+        mem_cold, _ = peak_mb(lambda: get_backend("riccati").solve(qp, opts))
+        row = {"nt": nt, "riccati": t_warm, "cold": t_cold, "mem": mem_warm, "mem_cold": mem_cold}
+        print(f"transcription {t_tr * 1e3:.0f} ms; riccati warm {t_warm * 1e3:.1f} ms (extract "
+              f"{parts['extract'] * 1e3:.1f}, sweep + multipliers + check {parts['sweep'] * 1e3:.1f}), cold "
+              f"{t_cold * 1e3:.1f} ms; {r.status.value}, residual {parts['relative_residual']:.1e}", flush=True)
+        if "kkt" not in args.skip:
+            kkt = get_backend("kkt")
+            kkt.solve(qp, opts)
+            row["kkt"], rk = best_of(lambda: kkt.solve(qp, opts), max(1, args.repeat // 2))
+            obj, obj_k = qp.objective(r.z), qp.objective(rk.z)
+            row["agree"] = (abs(obj - obj_k) / abs(obj_k), float(np.abs(r.z - rk.z).max()),
+                            float(np.abs(r.y_eq - rk.y_eq).max() / np.abs(rk.y_eq).max()))
+            print(f"kkt backend {row['kkt'] * 1e3:.1f} ms; riccati vs kkt: objective rel diff {row['agree'][0]:.1e}, "
+                  f"max |dz| {row['agree'][1]:.1e}, max |dy|/max|y| {row['agree'][2]:.1e}", flush=True)
+        if "bare" not in args.skip:
+            row["bare"], _ = best_of(lambda: bare_kkt(qp), max(1, args.repeat // 2))
+            print(f"bare sparse KKT {row['bare'] * 1e3:.1f} ms", flush=True)
+        if "cvxpy" not in args.skip:
+            row["cvxpy"], val = best_of(lambda: cvxpy_by_hand(data, nt), 1)
+            print(f"cvxpy+Clarabel by hand {row['cvxpy'] * 1e3:.0f} ms (objective rel diff "
+                  f"{abs(val - qp.objective(r.z)) / abs(val):.1e})", flush=True)
+        if "solve" not in args.skip:
+            row["solve"], sol = best_of(lambda: dtqp.solve(problem, nt=nt), 1)
+            row["solve_kkt"], sol_k = best_of(lambda: dtqp.solve(problem, nt=nt, solver="kkt"), 1)
+            tb, sol_b = best_of(lambda: dtqp.solve(bounded, nt=nt), 1)
+            print(f"dtqp.solve end to end: default ({sol.backend}) {row['solve'] * 1e3:.0f} ms "
+                  f"[{', '.join(f'{k} {v * 1e3:.0f}' for k, v in sol.timings.items() if k != 'total')}], "
+                  f"certified {sol.certificate.certified}; solver='kkt' {row['solve_kkt'] * 1e3:.0f} ms", flush=True)
+            print(f"  bounded variant (|u| <= 5), default: {tb * 1e3:.0f} ms, certified {sol_b.certificate.certified}: "
+                  f"{sol_b.message[:150]}", flush=True)
+        rows.append(row)
+    print("\n=== summary: times in ms, ratios against warm riccati of the same nt ===")
+    head = (f"{'nt':>6} {'riccati':>8} {'cold':>7} {'kkt':>8} {'bare KKT':>9} {'cvxpy':>8} | {'kkt/r':>6} {'bare/r':>7} "
+            f"{'cvxpy/r':>8} | {'peak MB':>8} {'KB/pt':>6} {'cold MB':>8}")
+    print(head)
+    for row in rows:
+        r = row["riccati"]
+        cell = (lambda key: f"{row[key] * 1e3:8.1f}" if key in row else f"{'-':>8}")
+        ratio = (lambda key: f"{row[key] / r:6.1f}x" if key in row else f"{'-':>7}")
+        print(f"{row['nt']:>6} {r * 1e3:8.1f} {row['cold'] * 1e3:7.0f} {cell('kkt')} {cell('bare'):>9} {cell('cvxpy')} | "
+              f"{ratio('kkt')} {ratio('bare'):>7} {ratio('cvxpy'):>8} | {row['mem']:8.1f} "
+              f"{row['mem'] * 1024 / row['nt']:6.1f} {row['mem_cold']:8.1f}")
+    if len(rows) > 1:
+        a, b = rows[0], rows[-1]
+        print(f"growth {a['nt']} -> {b['nt']} (x{b['nt'] / a['nt']:.0f} points): riccati time x{b['riccati'] / a['riccati']:.1f}, "
+              f"peak memory x{b['mem'] / a['mem']:.1f}")
+
+
+if __name__ == "__main__":
+    main()
