@@ -44,7 +44,7 @@ from ..errors import ValidationError
 from ..quadrature import DEFAULT_PAIRING, Quadrature, quadrature as lookup_quadrature
 from ..transcription import Transcription
 from .problem import NLProblem
-from .sparsity import HessianDifferences, boolean_pattern, fd_jacobian, group_columns
+from .sparsity import CENTRAL_STEP, HessianDifferences, boolean_pattern, fd_jacobian, group_columns
 
 #: Defect methods the NLP path implements.
 NLP_METHODS = ("trapezoidal", "hermite-simpson")
@@ -69,6 +69,8 @@ class _Structure:
 
     def __init__(self, dim: int, index: dict[str, NDArray[np.intp]], n_cols: int) -> None:
         self.keys = [k for k, idx in index.items() if idx.shape[1] > 0]
+        self.index = {k: index[k] for k in self.keys}
+        self.dim = dim
         ns = next(iter(index.values())).shape[0]
         aff = StackedAffine(dim, ns)
         for key in self.keys:
@@ -91,9 +93,19 @@ class _Structure:
             return sp.csr_matrix((vals, (self._rows, self._cols)), shape=self.shape)
         return sp.csr_matrix((vals[self._perm], self._indices, self._indptr), shape=self.shape)
 
+    def vjp(self, blocks: dict[str, NDArray], v: NDArray) -> NDArray:
+        """``Jᵀ v`` straight from the blocks (no sparse matrix is formed)."""
+        V = np.asarray(v, dtype=float).reshape(-1, self.dim)
+        out = np.zeros(self.shape[1])
+        for key in self.keys:
+            contrib = np.matmul(V[:, None, :], blocks[key])[:, 0, :]
+            out += np.bincount(self.index[key].ravel(), contrib.ravel(), self.shape[1])
+        return out
+
 
 def _bmm(a: NDArray, b: NDArray) -> NDArray:
-    return np.einsum("sij,sjk->sik", a, b)
+    """Batched matrix product ``a[s] @ b[s]`` (``matmul``: much faster than ``einsum`` for small blocks)."""
+    return np.matmul(a, b)
 
 
 class NLPTranscription:
@@ -165,8 +177,8 @@ class NLPTranscription:
         mid_keys = ("xk", "xk1", "uk", "uk1", "um" if self.hs else "", "p")
         self.mid_structure = _Structure(1, {k: self.interval_index[k] for k in mid_keys if k}, n) \
             if self.mid_samples else None
-        self.samples_analytic = ((problem.L is None or problem.L_grad is not None)
-                                 and (not self.mid_samples or self.analytic))
+        # chain rule for the samples (with stage differences of f for the midpoint state when there is no jac)
+        self.samples_analytic = problem.L is None or problem.L_grad is not None
         self._defect_groups = None if self.analytic else group_columns(self.defect_structure.pattern)
         self._sample_groups = None
         self._hess_patterns: dict[str, HessianDifferences] = {}
@@ -194,11 +206,29 @@ class NLPTranscription:
     def _jac(self, t: NDArray, X: NDArray, U: NDArray, P: NDArray) -> tuple[NDArray, NDArray, NDArray]:
         self.evaluations["jac"] += 1
         prob = self.problem
+        if prob.jac is None:
+            return self._stage_fd_jac(t, X, U, P)
         fx, fu, fp = prob.jac(t, X, U, P)
         n, nx = t.size, prob.n_states
         fu = np.zeros((n, nx, 0)) if fu is None and prob.n_controls == 0 else np.asarray(fu, dtype=float)
         fp = np.zeros((n, nx, 0)) if fp is None and prob.n_params == 0 else np.asarray(fp, dtype=float)
         return np.asarray(fx, dtype=float), fu, fp
+
+    def _stage_fd_jac(self, t: NDArray, X: NDArray, U: NDArray, P: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+        """``f_x, f_u, f_p`` by central differences, one component of every sample at a time (the samples do
+        not interact, so this is the column grouping of the stage structure: ``2 (n_x + n_u + n_p)`` calls)."""
+        out = []
+        for arg, values in enumerate((X, U, P)):
+            cols = []
+            for j in range(values.shape[-1]):
+                delta = CENTRAL_STEP * max(1.0, float(np.max(np.abs(values[..., j]), initial=0.0)))
+                plus, minus = [X, U, P], [X, U, P]
+                for sign, args in ((1.0, plus), (-1.0, minus)):
+                    args[arg] = values.copy()
+                    args[arg][..., j] += sign * delta
+                cols.append((self._f(t, *plus) - self._f(t, *minus)) / (2 * delta))
+            out.append(np.stack(cols, axis=2) if cols else np.zeros((t.size, self.problem.n_states, 0)))
+        return out[0], out[1], out[2]
 
     def check_callables(self, z: NDArray) -> None:
         """Check the shapes and finiteness of ``f``, ``jac``, ``L``, ``L_grad`` once, at the point ``z``.
@@ -295,6 +325,14 @@ class NLPTranscription:
         if not self.analytic:
             return fd_jacobian(self.defects, np.asarray(z, dtype=float), self.defect_structure.pattern,
                                self._defect_groups).tocsr()
+        return self.defect_structure.matrix(self._defect_blocks(z))
+
+    def defects_vjp(self, z: NDArray, v: NDArray) -> NDArray:
+        """``(∂ζ/∂z)ᵀ v`` from the chain-rule blocks (with ``f_x, f_u, f_p`` by stage differences when there is
+        no ``jac``)."""
+        return self.defect_structure.vjp(self._defect_blocks(z), v)
+
+    def _defect_blocks(self, z: NDArray) -> dict[str, NDArray]:
         c = self._stage_derivatives(z)
         fx, fu, fp = c["fx"], c["fu"], c["fp"]
         nx = self.problem.n_states
@@ -311,7 +349,7 @@ class NLPTranscription:
             h2 = (self.h / 2)[:, None, None]
             blocks = {"xk": -eye - h2 * fx[:-1], "xk1": eye - h2 * fx[1:], "uk": -h2 * fu[:-1],
                       "uk1": -h2 * fu[1:], "p": -h2 * (fp[:-1] + fp[1:])}
-        return self.defect_structure.matrix(blocks)
+        return blocks
 
     # -- objective ----------------------------------------------------------------------------------------
     def _mid_integrand(self, c: dict[str, Any], gradient: bool) -> tuple[NDArray, ...]:
@@ -410,7 +448,9 @@ class NLPTranscription:
         return self._hessian_differences(which)(grad, np.asarray(z, dtype=float), step)
 
     def _analytic_inner(self, which: str) -> bool:
-        return self.analytic if which == "defects" else self.samples_analytic
+        """Whether the gradient differentiated into a Hessian is exact (else it holds differences itself)."""
+        exact_f = self.problem.jac is not None
+        return exact_f if which == "defects" else self.samples_analytic and (exact_f or not self.mid_samples)
 
     def objective_hessian(self, z: NDArray) -> sp.csr_matrix:
         """``H`` plus the Hessian of ``Σ q_s`` (central differences of its gradient, grouped)."""
@@ -422,7 +462,7 @@ class NLPTranscription:
     def defects_hessian(self, z: NDArray, v: NDArray) -> sp.csr_matrix:
         """``Σ_r v_r ∇² ζ_r`` (central differences of ``J(z)ᵀ v``, grouped)."""
         v = np.asarray(v, dtype=float)
-        return self._fd_hessian("defects", lambda x: self.defects_jacobian(x).T @ v, z)
+        return self._fd_hessian("defects", lambda x: self.defects_vjp(x, v), z)
 
     # -- initial guess --------------------------------------------------------------------------------------
     def initial_point(self, guess: Any = None) -> NDArray:

@@ -398,3 +398,24 @@ def test_ipopt_nonlinear_agrees_with_trust_constr(hessian):
     assert sol.status is dtqp.Status.OPTIMAL, sol.message
     assert abs(sol.objective - ref.objective) < 1e-6 * abs(ref.objective)
     np.testing.assert_allclose(sol.multipliers.defects, ref.multipliers.defects, atol=1e-4)
+
+
+def test_user_scaling_changes_nothing_but_the_conditioning():
+    """Scales and a shift per variable block give the same optimum and multipliers (to the barrier tolerance)."""
+    base = solve_nlp(pendulum_problem(), nt=21, defects="HS")
+    scaled = solve_nlp(pendulum_problem(), nt=21, defects="HS",
+                       scaling=dtqp.Scaling(x=[2.0, 0.5], u=4.0, p=0.25, x_shift=[1.0, 0.0]))
+    assert scaled.status is dtqp.Status.OPTIMAL
+    assert abs(scaled.objective - base.objective) < 1e-6 * abs(base.objective)
+    np.testing.assert_allclose(scaled.X, base.X, atol=1e-5)
+    np.testing.assert_allclose(scaled.multipliers.defects, base.multipliers.defects, atol=1e-4)
+    np.testing.assert_allclose(scaled.multipliers.bounds, base.multipliers.bounds, atol=1e-4)
+
+
+def test_user_mesh_matches_qp_on_the_same_points(peer_case_dir):
+    lq, _ = _peer("hager-1")
+    points = np.linspace(0, 1, 31) ** 1.5
+    ref = dtqp.solve(lq, nt=None, mesh=points)
+    sol = solve_nlp(NLProblem.from_lq(lq), nt=None, mesh=points)
+    np.testing.assert_array_equal(sol.t, points)
+    assert abs(sol.objective - ref.objective) < 1e-8 * ref.objective
