@@ -104,8 +104,9 @@ def get_backend(name: str | Backend) -> Backend:
             f"Installed: {available_backends()}{missing}"
         )
     if not cls.available():
+        package = getattr(cls, "pip_package", "") or cls.package
         raise SolverNotInstalledError(
-            f"backend {cls.name!r} must have its package {cls.package!r} installed; it is not. "
+            f"backend {cls.name!r} must have its package {package!r} installed; it is not. "
             f"Install it with `{install_hint(cls)}`, or use one of the installed backends {available_backends()}"
         )
     return cls()

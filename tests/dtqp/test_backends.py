@@ -127,6 +127,13 @@ def test_not_installed_names_package_and_extra(monkeypatch):
         get_backend("nope")
 
 
+def test_not_installed_qpsolvers_backend_names_solver_package(monkeypatch):
+    monkeypatch.setattr(_REGISTRY["proxqp"], "available", classmethod(lambda cls: False))
+    with pytest.raises(SolverNotInstalledError, match=r"backend 'proxqp' must have its package 'proxsuite' installed"
+                                                      r".*`pip install proxsuite`"):
+        get_backend("proxqp")
+
+
 def test_install_hint_of_qpsolvers_backend():
     assert install_hint(_REGISTRY["proxqp"]) == "pip install proxsuite"
     assert install_hint(_REGISTRY["highs"]) == "pip install dtqp-railmodels[solvers]"
