@@ -3,7 +3,6 @@ sparse grouped finite differences against analytic Jacobians, a plant parameter 
 co-design) against the nested LQ solution, statuses, error messages and silence."""
 from __future__ import annotations
 
-import importlib.util
 import json
 import sys
 
@@ -18,7 +17,11 @@ from dtqp.nlp import NLPTranscription, NLProblem, fd_jacobian, group_columns, so
 from dtqp.nlp.sparsity import HessianDifferences
 from tests.conftest import PEER_CASES
 
-HAS_IPOPT = importlib.util.find_spec("cyipopt") is not None
+try:  # a broken install (library missing) counts as not installed
+    import cyipopt  # noqa: F401
+    HAS_IPOPT = True
+except ImportError:
+    HAS_IPOPT = False
 METHODS = ["trust-constr", pytest.param("ipopt", marks=pytest.mark.skipif(not HAS_IPOPT,
                                                                           reason="cyipopt not installed"))]
 
@@ -419,3 +422,18 @@ def test_user_mesh_matches_qp_on_the_same_points(peer_case_dir):
     sol = solve_nlp(NLProblem.from_lq(lq), nt=None, mesh=points)
     np.testing.assert_array_equal(sol.t, points)
     assert abs(sol.objective - ref.objective) < 1e-8 * ref.objective
+
+
+def test_docs_code_block_runs(capsys):
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[2] / "docs" / "nlp.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    namespace: dict = {}
+    for block in blocks:
+        exec(compile(block, "docs/nlp.md", "exec"), namespace)  # noqa: S102 - our own documentation
+    sol = namespace["sol"]
+    assert sol.status is dtqp.Status.OPTIMAL
+    assert abs(sol.objective - 0.67080882) < 1e-7
+    np.testing.assert_allclose(sol.P, [2.3493, 0.7724], atol=1e-4)
