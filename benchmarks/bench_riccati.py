@@ -6,12 +6,17 @@ equality-constrained variant (the ``kkt`` backend takes no bounds). For each nt,
 * ``riccati`` backend: cold (first solve on a transcription: builds the stage scatter map) and warm (same
   sparsity pattern again, as in a co-design loop) — stage extraction, sweep, multipliers and its residual check;
 * ``kkt`` backend (qdldl LDLᵀ of the quasi-definite KKT matrix, iterative refinement, multipliers), warm;
-* the bare sparse KKT solve of the same QP (one factorization and solve, nothing else; ``bench_lq34.bare_kkt``);
+* the bare sparse KKT solve of the same QP (one qdldl factorization and solve, nothing else);
 * cvxpy + Clarabel written by hand, end to end (``bench_lq34.cvxpy_by_hand``);
 * ``dtqp.solve`` end to end (transcription, convexity check, scaling, backend, certificate) with the default
   (``riccati``) and with ``solver="kkt"``;
 * peak traced memory (``tracemalloc``) of one warm and one cold riccati solve, and per mesh point (linear growth
   shows as a constant per-point figure; qdldl's C allocations are invisible to tracemalloc, so no kkt column).
+
+``--s4`` adds the 17-DOF rail car S4 problem of ``railmodels.studies`` (34 states, 4 actuators, physical units,
+TR/CTR) at ``--s4-nt`` points: riccati (warm, on the unscaled QP) against the ``kkt`` backend and the bare
+KKT solve on the equilibrated QP that ``dtqp.solve`` hands them (unscaled, they lose all accuracy), and
+``dtqp.solve`` end to end with riccati, kkt and cvxpy (+Clarabel); objectives against Clarabel at tol 1e-10.
 
 Agreement: relative objective difference and max |Δz| of riccati against kkt. Ratios are against the warm
 riccati time of the same nt. Run ``python benchmarks/bench_riccati.py`` (``--nt 250 1000``, ``--skip cvxpy``,
@@ -30,8 +35,20 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import dtqp  # noqa: E402
-from bench_lq34 import NU, NX, bare_kkt, best_of, cvxpy_by_hand, make_problem  # noqa: E402
+import scipy.sparse as sp  # noqa: E402
+from bench_lq34 import NU, NX, best_of, cvxpy_by_hand, make_problem  # noqa: E402
 from dtqp.backends import SolverOptions, get_backend  # noqa: E402
+
+
+def bare_kkt(qp) -> float:
+    """One qdldl factorization of the upper triangle of [H + δI, Aᵀ; A, −δI] (δ = 1e-12, so that every pivot
+    exists) and one solve, nothing else."""
+    import qdldl
+    K = sp.bmat([[qp.H + 1e-12 * sp.eye(qp.n), qp.Aeq.T], [qp.Aeq, -1e-12 * sp.eye(qp.Aeq.shape[0])]], format="csc")
+    K_up = sp.csc_matrix(sp.triu(K, format="csc"))
+    K_up.sort_indices()
+    sol = qdldl.Solver(K_up, upper=True).solve(np.concatenate([-qp.f, qp.beq]))
+    return qp.objective(sol[:qp.n])
 
 
 def peak_mb(fn) -> tuple[float, object]:
@@ -47,7 +64,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--nt", type=int, nargs="+", default=[250, 1000, 4000, 16000])
     parser.add_argument("--skip", nargs="*", default=[], help="columns to leave out: cvxpy, bare, kkt, solve")
     parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--s4", action="store_true", help="also the 17-DOF rail S4 problem")
+    parser.add_argument("--s4-nt", type=int, nargs="+", default=[301, 1000])
     args = parser.parse_args(argv)
+    if args.s4:
+        rail_s4(args.s4_nt, args.repeat)
     problem, data = make_problem(False)
     bounded, _ = make_problem(True)
     opts = SolverOptions()
@@ -107,6 +128,35 @@ def main(argv: list[str] | None = None) -> None:
         a, b = rows[0], rows[-1]
         print(f"growth {a['nt']} -> {b['nt']} (x{b['nt'] / a['nt']:.0f} points): riccati time x{b['riccati'] / a['riccati']:.1f}, "
               f"peak memory x{b['mem'] / a['mem']:.1f}")
+
+
+def rail_s4(nts: list[int], repeat: int) -> None:
+    from dtqp.scaling import scale_qp
+    from railmodels.studies import SECONDARY, LQCase, StudyConfig
+    from railmodels.vehicles import THESIS_REFERENCE_SECONDARY
+
+    problem, _ = LQCase(StudyConfig(), "active", SECONDARY).problem([THESIS_REFERENCE_SECONDARY[n] for n in SECONDARY])
+    opts = SolverOptions()
+    for nt in nts:
+        print(f"\n=== rail S4 (17-DOF car, {problem.n_states} states, {problem.n_controls} actuators), nt = {nt} ===")
+        tr = dtqp.transcribe(problem, nt=nt, defects="TR", quadrature="CTR")
+        scaled = scale_qp(tr.qp, np.ones(tr.qp.n), np.zeros(tr.qp.n)).qp
+        ric, kkt = get_backend("riccati"), get_backend("kkt")
+        ric.solve(tr.qp, opts)
+        kkt.solve(scaled, opts)
+        t_r, r = best_of(lambda: ric.solve(tr.qp, opts), repeat)
+        t_k, rk = best_of(lambda: kkt.solve(scaled, opts), max(1, repeat // 2))
+        t_b, _ = best_of(lambda: bare_kkt(scaled), max(1, repeat // 2))
+        ref = dtqp.solve(tr, solver="clarabel", options={"tol": 1e-10}).objective
+        line = []
+        for name in ("riccati", "kkt", "cvxpy"):
+            t, sol = best_of(lambda: dtqp.solve(problem, nt=nt, defects="TR", quadrature="CTR", solver=name), 1)
+            certified = sol.certificate.certified if sol.certificate else False
+            line.append(f"{name} {t * 1e3:.0f} ms ({sol.status.value}, rel. err. {abs(sol.objective - ref) / abs(ref):.1e}, "
+                        f"certified {certified})")
+        print(f"backend: riccati {t_r * 1e3:.1f} ms, kkt {t_k * 1e3:.1f} ms (x{t_k / t_r:.1f}), bare KKT "
+              f"{t_b * 1e3:.1f} ms (x{t_b / t_r:.1f}); riccati objective rel. err. {abs(tr.qp.objective(r.z) - ref) / abs(ref):.1e}")
+        print("dtqp.solve end to end: " + "; ".join(line), flush=True)
 
 
 if __name__ == "__main__":

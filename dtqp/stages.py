@@ -8,6 +8,15 @@ QP it hands to the backend, together with the :class:`~dtqp.scaling.ScaledQP` th
 (``source`` / ``scaling``): a stage-wise solver then eliminates on the *unscaled* stage data (exact
 elimination does not need equilibration) and returns its point in the coordinates of the QP it was given.
 Backends that do not know the field ignore it.
+
+:class:`StageMap` turns a QP with that structure into dense stage blocks (:class:`StageData`): every stored entry
+of ``H``, ``f``, ``A_eq``, ``b_eq`` is assigned to the mesh interval whose variables it couples and to its
+position in the stage vector ``w_k = (x_k, u_k, p, 1, ν, u_{k+1}, um_k)`` (see :class:`StageDims`); entries
+that couple variables of different intervals make the QP unsupported (:class:`UnsupportedStructure`, with the
+reason). The assignment is a pure function of the sparsity pattern and the layout, so it is computed once
+(vectorized over entries) and reused while the pattern stays the same; each extraction is then a handful of
+scatters of ``H.data`` and ``A_eq.data``. Reading the blocks off the QP, rather than rebuilding them from the
+problem, means the stage sweep solves exactly the QP that is certified, for any defect method and quadrature.
 """
 from __future__ import annotations
 
@@ -166,7 +175,7 @@ class StageMap:
         if d1 - d0 != N * nx:
             raise UnsupportedStructure(f"the defect rows must be {N} intervals x {nx} states; got {d1 - d0} rows")
         in_def = (rows >= d0) & (rows < d1)
-        other_rows = np.setdiff1d(np.arange(qp.Aeq.shape[0]), np.arange(d0, d1))
+        other_rows = np.r_[np.arange(d0), np.arange(d1, qp.Aeq.shape[0])]
         # classify the boundary rows by the nodes they touch
         o_sel = np.flatnonzero(~in_def)
         o_rows, o_cols = rows[o_sel], cols[o_sel]
@@ -197,15 +206,16 @@ class StageMap:
 
         # defects: E1 (x_{k+1}) and Ew (w_k)
         d_sel = np.flatnonzero(in_def)
-        r_loc = rows[d_sel] - d0
-        k, i = r_loc // nx, r_loc % nx
-        pos, nxt, ok = self._positions(d_sel, cols[d_sel], 2 * k)
+        r_loc = rows[d_sel] - d0  # = k nx + i for row i of defect k
+        row_level = 2 * (np.arange(N * nx) // nx)  # per row (small), not per entry
+        pos, nxt, ok = self._positions(d_sel, cols[d_sel], row_level[r_loc])
         if not np.all(ok):
             bad = d_sel[np.argmin(ok)]
             raise UnsupportedStructure(f"defect row {rows[bad]} involves z[{cols[bad]}], which is not a variable of "
                                        "its interval (not a one-step method)")
-        self.e1_sel, self.e1_flat = d_sel[nxt], (k[nxt] * nx + i[nxt]) * nx + comp[cols[d_sel][nxt]]
-        self.ew_sel, self.ew_flat = d_sel[~nxt], (k[~nxt] * nx + i[~nxt]) * dims.nw + pos[~nxt]
+        self.e1_sel, self.e1_flat = d_sel[nxt], r_loc[nxt] * nx + comp[cols[d_sel][nxt]]
+        self.ew_sel, self.ew_flat = d_sel[~nxt], r_loc[~nxt] * dims.nw + pos[~nxt]
+        del r_loc, pos, nxt, ok
         self.rhs_flat = (np.arange(N * nx) * dims.nw + dims.one)
         # boundary rows: σ part (x_0, u_0, p) and final-node part (x_N, u_N, into L[N]'s ν rows)
         o_pos = np.where(o_kind == _X, comp[o_cols], np.where(o_kind == _U, nx + comp[o_cols], nx + nu + comp[o_cols]))
@@ -224,8 +234,9 @@ class StageMap:
         # Hessian: L (w_k x w_k) and Cx (w_k x x_{k+1}) ------------------------------------------------
         hr, hc = _entries(qp.H)
         lev_r, lev_c = level[hr], level[hc]
-        low = np.minimum(lev_r, lev_c)
-        interval = np.where(low == big, N, low // 2)
+        interval_of_level = np.minimum(np.arange(big + 1) // 2, N)
+        interval = interval_of_level[np.minimum(lev_r, lev_c)]
+        del lev_r, lev_c
         base = 2 * interval
         pr, nr, okr = self._positions(np.arange(hr.size), hr, base)
         pc, nc, okc = self._positions(np.arange(hc.size), hc, base)
@@ -247,9 +258,12 @@ class StageMap:
         self.f_flatT = (f_interval * dims.nw + dims.one) * dims.nw + pf
         self.diag_flat = (f_interval * dims.nw + pf) * dims.nw + pf
         # scatter in destination order (2x faster than in CSC order), and the z index of every w position
-        for name in ("e1", "ew", "L", "Cx"):
+        sizes = {"e1": N * nx * nx, "ew": N * nx * dims.nw, "L": (N + 1) * dims.nw ** 2, "Cx": N * dims.nw * nx}
+        for name, size in sizes.items():
             sel, flat = getattr(self, f"{name}_sel"), getattr(self, f"{name}_flat")
-            order = np.argsort(flat, kind="stable")
+            if not flat.size:
+                continue
+            order = _destination_order(flat, size)
             setattr(self, f"{name}_sel", sel[order])
             setattr(self, f"{name}_flat", flat[order])
         wz = np.full((N, dims.nw), n, np.int64)
@@ -315,6 +329,13 @@ def _same_pattern(M, key: tuple) -> bool:
     shape, indptr, indices = key
     return (M.shape == shape and (M.indptr is indptr or np.array_equal(M.indptr, indptr))
             and (M.indices is indices or np.array_equal(M.indices, indices)))
+
+
+def _destination_order(flat: NDArray, size: int) -> NDArray:
+    """The permutation that sorts distinct destinations ``flat`` (in ``[0, size)``): a counting sort."""
+    inverse = np.full(size, -1, np.int64)
+    inverse[flat] = np.arange(flat.size)
+    return inverse[inverse >= 0]
 
 
 def _canonical(M):

@@ -29,8 +29,8 @@ stage ``k + 1``).
 constant augmented states. Boundary equality rows (fixed ``x0``/``xf``/``u0``/``uf``/``p``, linear boundary
 constraints ``C_0 σ + C_N s_N = e`` with ``σ = (x_0, u_0, p)``) are dualized: the multipliers ``ν`` of the rows
 that touch the final node are constant augmented states too, their final-node part ``νᵀ C_N s_N`` sits in
-the terminal block ``L_N`` (Bryson & Ho's sweep with terminal constraints, §5.3). Rows on ``σ`` only need no
-sweep.
+the terminal block ``L_N`` (the backward sweep with terminal constraints of Bryson & Ho, *Applied Optimal
+Control*, ch. 5). Rows on ``σ`` only need no sweep.
 
 **Backward sweep** (``P_N = L_N``), for ``k = N-1, …, 0``:
 
