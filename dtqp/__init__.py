@@ -35,14 +35,16 @@ from .solve import default_solver, solve
 from .transcription import Transcription, transcribe
 
 from . import codesign  # noqa: E402  (needs the names above)
+from . import nlp  # noqa: E402  (nonlinear problems: NLProblem, solve_nlp)
+from .nlp import NLProblem, solve_nlp  # noqa: E402
 
 __all__ = [
     "Bound", "Certificate", "Convexity", "DTQPError", "DefectMethod", "ExpressionError", "LQProblem",
-    "LinearConstraint", "Multipliers", "NonConvexError", "ProblemDerivative", "Quadrature", "Scaling",
-    "Solution", "SolverNotInstalledError", "SolverOptions", "Status", "Term", "Transcription",
+    "LinearConstraint", "Multipliers", "NLProblem", "NonConvexError", "ProblemDerivative", "Quadrature",
+    "Scaling", "Solution", "SolverNotInstalledError", "SolverOptions", "Status", "Term", "Transcription",
     "UnknownNameError", "ValidationError", "available_backends", "codesign", "backend_names", "default_solver",
     "defect_names", "evaluate_objective", "get_backend", "load_problem", "objective_gradient",
     "output_objective", "output_objective_derivative", "register_backend", "register_defect_method", "register_mesh", "register_quadrature",
-    "save", "solve", "to_dict", "transcribe",
+    "nlp", "save", "solve", "solve_nlp", "to_dict", "transcribe",
 ]
 __version__ = "0.1.0"
