@@ -302,13 +302,18 @@ def _run_ipopt(sc: _Scaled, zt0: NDArray, opts: SolverOptions, hessian: str, ver
     nlp = cyipopt.Problem(n=n, m=cl.size, problem_obj=_Problem(), lb=sc.lb, ub=sc.ub, cl=cl, cu=cu)
     settings = {"tol": opts.tol, "max_iter": int(opts.max_iter), "print_level": {0: 0, 1: 0, 2: 5, 3: 8}[verbose],
                 "sb": "yes"}
-    if opts.time_limit is not None:
-        settings["max_wall_time"] = float(opts.time_limit)
     if not exact:
         settings["hessian_approximation"] = "limited-memory"
     settings.update(opts.native)
     for key, value in settings.items():
-        nlp.add_option(key, value)
+        try:
+            nlp.add_option(key, value)
+        except TypeError as exc:
+            raise ValidationError(f"options['native'] must hold IPOPT options of the right type; IPOPT rejected "
+                                  f"{key}={value!r}") from exc
+    if opts.time_limit is not None:  # a wall-clock limit from IPOPT 3.14 on, CPU time before
+        wall = tuple(getattr(cyipopt, "IPOPT_VERSION", (0,))) >= (3, 14)
+        nlp.add_option("max_wall_time" if wall else "max_cpu_time", float(opts.time_limit))
     zt, info = nlp.solve(zt0)
     status = _IPOPT_STATUS.get(int(info["status"]), Status.SOLVER_ERROR)
     y = np.asarray(info["mult_g"])

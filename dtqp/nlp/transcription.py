@@ -257,7 +257,7 @@ class NLPTranscription:
             out = prob.jac(t, X, U, P)
             if not (isinstance(out, (tuple, list)) and len(out) == 3):
                 raise ValidationError(f"jac must return a tuple (fx, fu, fp); got {type(out).__name__}")
-            fx, fu, fp = self._jac(t, X, U, P)
+            fx, fu, fp = (np.zeros((n, nx, 0)) if v is None and m == 0 else v for v, m in zip(out, (nx, nu, n_p)))
             check("jac fx", fx, (n, nx, nx), "(n, n_states, n_states)")
             check("jac fu", fu, (n, nx, nu), "(n, n_states, n_controls)")
             check("jac fp", fp, (n, nx, n_p), "(n, n_states, n_params)")

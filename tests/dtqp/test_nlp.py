@@ -437,3 +437,14 @@ def test_docs_code_block_runs(capsys):
     assert sol.status is dtqp.Status.OPTIMAL
     assert abs(sol.objective - 0.67080882) < 1e-7
     np.testing.assert_allclose(sol.P, [2.3493, 0.7724], atol=1e-4)
+
+
+@pytest.mark.skipif(not HAS_IPOPT, reason="cyipopt not installed")
+def test_ipopt_statuses_and_silence(capsys):
+    assert solve_nlp(pendulum_problem(), nt=21, method="ipopt",
+                     options={"max_iter": 2}).status is dtqp.Status.MAX_ITERATIONS
+    assert solve_nlp(pendulum_problem(), nt=21, method="ipopt",
+                     options={"time_limit": 1e-4}).status is dtqp.Status.TIME_LIMIT
+    assert capsys.readouterr().out == ""
+    with pytest.raises(ValidationError, match="IPOPT rejected nonsense=3"):
+        solve_nlp(pendulum_problem(), nt=6, method="ipopt", options={"native": {"nonsense": 3}})
