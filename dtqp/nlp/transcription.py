@@ -438,7 +438,14 @@ class NLPTranscription:
 
     def _hessian_differences(self, which: str) -> HessianDifferences:
         if which not in self._hess_patterns:
-            J = self.defect_structure.pattern if which == "defects" else self._samples_pattern()
+            if which == "defects" and not self.hs:
+                # TR: ζ_k is linear in x_k, x_{k+1} except through f(stage k) and f(stage k+1), so the Hessian of
+                # νᵀζ is block diagonal over the nodes (plus p): far fewer groups than pattern(JᵀJ)
+                lay = self.layout
+                J = _Structure(1, {"x": lay.x, "u": lay.u, "p": np.broadcast_to(lay.p, (self.t.size, lay.p.size))},
+                               self.n).pattern
+            else:
+                J = self.defect_structure.pattern if which == "defects" else self._samples_pattern()
             self._hess_patterns[which] = HessianDifferences(J.T @ J, self.layout.p)
         return self._hess_patterns[which]
 

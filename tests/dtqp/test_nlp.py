@@ -448,3 +448,11 @@ def test_ipopt_statuses_and_silence(capsys):
     assert capsys.readouterr().out == ""
     with pytest.raises(ValidationError, match="IPOPT rejected nonsense=3"):
         solve_nlp(pendulum_problem(), nt=6, method="ipopt", options={"native": {"nonsense": 3}})
+
+
+@pytest.mark.parametrize("defects", ["TR", "HS"])
+def test_grouped_defect_hessian_matches_dense_differences(rng, defects):
+    tr = NLPTranscription(pendulum_problem(), 9, defects)
+    z, v = rng.normal(size=tr.n), rng.normal(size=tr.n_defects)
+    dense = fd_jacobian(lambda x: tr.defects_vjp(x, v), z, np.ones((tr.n, tr.n)), np.arange(tr.n)).toarray()
+    np.testing.assert_allclose(tr.defects_hessian(z, v).toarray(), 0.5 * (dense + dense.T), atol=1e-8)
