@@ -66,8 +66,8 @@ class StudyConfig:
     model: str = "17dof"
     speed: float | None = None
     track: str = "periodic"
-    horizon: float = 3.0
-    nt: int = 301
+    horizon: float = 1.0
+    nt: int = 101
     solver: str | None = None
     force_bound: float | None = None
 
@@ -176,24 +176,64 @@ def _solve_case(name: str, case: LQCase, theta: Sequence[float], cfg: StudyConfi
                       sol.certificate.certified if sol.certificate else False, sol)
 
 
-def secondary_study(cfg: StudyConfig | None = None, verbose: int = 0) -> dict[str, CaseResult]:
-    """Table 4.3 cases that the QP path solves: S5, S4 and S1 (nested), from the reference plant."""
+def _progress(verbose: int, text: str) -> None:
+    if verbose:
+        print(text, flush=True)
+
+
+def plant_study(cfg: StudyConfig, plant: Sequence[str], theta_ref: Sequence[float], labels: dict[str, str],
+                nlp: bool = True, verbose: int = 0) -> dict[str, CaseResult]:
+    """One co-design table: passive reference, open-loop control, nested QP co-design and the simultaneous NLPs.
+
+    ``labels`` maps the roles ``passive, olc, nested, simultaneous, damper`` to case names (e.g. ``S5, S4,
+    S1_nested, S1_simultaneous, S2``); roles without a label are not run.
+    """
+    from .simultaneous import SimultaneousCase, run_simultaneous
+
+    cases: dict[str, CaseResult] = {}
+    if "passive" in labels:
+        cases[labels["passive"]] = _solve_case(labels["passive"], LQCase(cfg, "passive", plant), theta_ref, cfg)
+        _progress(verbose, f"{labels['passive']}: {cases[labels['passive']].objective:.4e}")
+    active = LQCase(cfg, "active", plant)
+    olc = _solve_case(labels.get("olc", "olc"), active, theta_ref, cfg)
+    if "olc" in labels:
+        cases[labels["olc"]] = olc
+        _progress(verbose, f"{labels['olc']}: {olc.objective:.4e}")
+    if "nested" in labels:
+        start = time.perf_counter()
+        result = dtqp.codesign.nested_codesign(
+            active, theta_ref, [STIFFNESS_BOUNDS] * len(plant), names=list(plant), log_scale=True,
+            transcription={"nt": cfg.nt, "defects": "TR", "quadrature": "CTR"},
+            solve_options={"solver": cfg.solver}, verbose=2 if verbose >= 2 else 0)
+        name = labels["nested"]
+        cases[name] = CaseResult(
+            name, result.objective, result.plant(), result.status.value, time.perf_counter() - start,
+            result.inner.certificate.certified if result.inner and result.inner.certificate else False,
+            result.inner, {"inner_solves": result.n_inner_solves, "outer_message": result.message})
+        _progress(verbose, f"{name}: {result.objective:.4e} ({result.n_inner_solves} inner QPs)")
+    if nlp and "simultaneous" in labels:
+        case = SimultaneousCase(cfg, plant, theta_ref, STIFFNESS_BOUNDS, "active")
+        cases[labels["simultaneous"]] = run_simultaneous(labels["simultaneous"], case, olc.solution)
+        _progress(verbose, f"{labels['simultaneous']}: {cases[labels['simultaneous']].objective:.4e}")
+    if nlp and "damper" in labels:
+        passive = cases.get(labels.get("passive", ""))
+        guess = passive.solution if passive else _solve_case("passive", LQCase(cfg, "passive", plant), theta_ref,
+                                                             cfg).solution
+        case = SimultaneousCase(cfg, plant, theta_ref, STIFFNESS_BOUNDS, "damper")
+        c_ref = case.lq.model.vehicle.suspension.c_sy if cfg.model == "17dof" else \
+            case.lq.model.vehicle.suspension.c_py
+        cases[labels["damper"]] = run_simultaneous(labels["damper"], case, guess, c_ref=c_ref)
+        _progress(verbose, f"{labels['damper']}: {cases[labels['damper']].objective:.4e}")
+    return cases
+
+
+def secondary_study(cfg: StudyConfig | None = None, nlp: bool = True, verbose: int = 0) -> dict[str, CaseResult]:
+    """Table 4.3 (plant ``k_sx, k_sy, k_sz``): S5, S4, S1 nested, S1 simultaneous and S2, from the reference plant."""
     cfg = cfg or StudyConfig()
     theta_ref = [THESIS_REFERENCE_SECONDARY[n] for n in SECONDARY]
-    cases: dict[str, CaseResult] = {}
-    cases["S5"] = _solve_case("S5", LQCase(cfg, "passive", SECONDARY), theta_ref, cfg)
-    active = LQCase(cfg, "active", SECONDARY)
-    cases["S4"] = _solve_case("S4", active, theta_ref, cfg)
-    start = time.perf_counter()
-    result = dtqp.codesign.nested_codesign(
-        active, theta_ref, [STIFFNESS_BOUNDS] * 3, names=list(SECONDARY), log_scale=True,
-        transcription={"nt": cfg.nt, "defects": "TR", "quadrature": "CTR"},
-        solve_options={"solver": cfg.solver}, verbose=2 if verbose >= 2 else 0)
-    cases["S1_nested"] = CaseResult(
-        "S1_nested", result.objective, result.plant(), result.status.value, time.perf_counter() - start,
-        result.inner.certificate.certified if result.inner and result.inner.certificate else False, result.inner,
-        {"inner_solves": result.n_inner_solves, "outer_message": result.message})
-    return cases
+    return plant_study(cfg, SECONDARY, theta_ref,
+                       {"passive": "S5", "olc": "S4", "nested": "S1_nested", "simultaneous": "S1_simultaneous",
+                        "damper": "S2"}, nlp=nlp, verbose=verbose)
 
 
 def check_orderings(cases: dict[str, CaseResult], rtol: float = 1e-6) -> list[dict[str, Any]]:

@@ -18,17 +18,19 @@ import dtqp
 from .cli import Subcommand, _out_dir, _write_json, register
 from .studies import CaseResult, LQCase, StudyConfig, check_orderings, secondary_study
 
-QUICK = {"nt": 101, "horizon": 1.0}
+QUICK = {"nt": 41, "horizon": 0.4}
 
 
 def _configure(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--nt", type=int, default=None, help="mesh points (default 301; 101 with --quick)")
-    p.add_argument("--horizon", type=float, default=None, help="horizon T [s] (default 3; 1 with --quick)")
+    p.add_argument("--nt", type=int, default=None, help="mesh points (default 101; 41 with --quick)")
+    p.add_argument("--horizon", type=float, default=None, help="horizon T [s] (default 1; 0.4 with --quick)")
     p.add_argument("--speed", type=float, default=None, help="speed [m/s] (default: the study speed, 80)")
     p.add_argument("--track", default="periodic", help="'periodic' or a spectrum name (ore-high, fra-5, ...)")
     p.add_argument("--solver", default=None, help="dtqp backend for the QP cases (default: dtqp's choice)")
     p.add_argument("--force-bound", type=float, default=None, help="actuator force limit [N] (default none)")
     p.add_argument("--quick", action="store_true", help="a coarse mesh and short horizon (seconds)")
+    p.add_argument("--no-nlp", action="store_true",
+                   help="skip the simultaneous NLP cases (S1 simultaneous, S2, S3): QP cases only")
     p.add_argument("--no-plot", action="store_true", help="do not write the PNG figures")
 
 
@@ -54,7 +56,7 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
     out = _out_dir(args)
     cfg = config_from_args(args)
     start = time.perf_counter()
-    cases = secondary_study(cfg, verbose=0 if args.quiet else 1)
+    cases = secondary_study(cfg, nlp=not args.no_nlp, verbose=0 if args.quiet else 1)
     orderings = check_orderings(cases)
     data = {"cases": {name: c.as_dict() for name, c in cases.items()},
             "vehicle": cfg.vehicle_model("active").vehicle.name, "speed": cfg.v, "track": cfg.track,
@@ -73,19 +75,47 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
     return data
 
 
+def _kind(name: str, case: CaseResult) -> str:
+    return case.extra.get("kind", "passive" if name == "S5" else "active")
+
+
+def _slot_forces(lq: LQCase, kind: str, sol: dtqp.Solution) -> np.ndarray:
+    """Forces of the four slots along a solution: u (active), −c ∘ (R ξ) (damper), none (passive)."""
+    if kind == "damper":
+        return -sol.U * (sol.X @ lq.model.damper_velocity_map().T)
+    return sol.U
+
+
 def case_outputs(cfg: StudyConfig, name: str, case: CaseResult, outputs: list[str]) -> dict[str, np.ndarray]:
     """Named outputs (``acc:y_c``, ``damper:sy_t1_r``, ...) along a case's optimal trajectory."""
-    variant = "passive" if name == "S5" else "active"
-    lq = LQCase(cfg, variant, list(case.plant))
+    kind = _kind(name, case)
+    lq = LQCase(cfg, "passive" if kind == "passive" else "active", list(case.plant))
     sol = case.solution
     w, wd = lq.model.disturbance(lq.track, sol.t)
+    forces = _slot_forces(lq, kind, sol)
     res = {}
     for out in outputs:
         om = lq.model.output(out, case.plant)
         C, D, F, Fd = (np.atleast_2d(m) for m in (om.C, om.D, om.F, om.F_d))
-        u = sol.U if sol.U.shape[1] else np.zeros((sol.t.size, D.shape[1]))
+        u = forces if forces.shape[1] else np.zeros((sol.t.size, D.shape[1]))
         res[out] = sol.X @ C.T + u @ D.T + w @ F.T + wd @ Fd.T
     return res
+
+
+def case_integrand(cfg: StudyConfig, name: str, case: CaseResult) -> np.ndarray:
+    """The performance-index integrand along a case's trajectory (thesis Fig. 4.11)."""
+    from .indices import thesis_index
+
+    kind = _kind(name, case)
+    lq = LQCase(cfg, "passive" if kind == "passive" else "active", list(case.plant))
+    sol = case.solution
+    index = thesis_index(lq.model, cfg.index_name, case.plant)
+    w, wd = lq.model.disturbance(lq.track, sol.t)
+    forces = _slot_forces(lq, kind, sol)
+    data = index.stacked()
+    u = forces if forces.shape[1] else np.zeros((sol.t.size, data.D.shape[1]))
+    r = sol.X @ data.C.T + u @ data.D.T + w @ data.F.T + wd @ data.F_d.T
+    return np.einsum("ni,ij,nj->n", r, data.W, r)
 
 
 def write_figures(cfg: StudyConfig, cases: dict[str, CaseResult], out: Path) -> None:
@@ -116,11 +146,7 @@ def write_figures(cfg: StudyConfig, cases: dict[str, CaseResult], out: Path) -> 
     for name, c in cases.items():
         if c.solution is None or not c.solution.status.is_optimal:
             continue
-        lq = LQCase(cfg, "passive" if name == "S5" else "active", list(c.plant))
-        problem, _ = lq.problem(list(c.plant.values()))
-        sol = c.solution
-        ax.semilogy(sol.t, np.maximum(dtqp.evaluate_objective(problem, sol.t, sol.X, sol.U, sol.P), 1e-16),
-                    label=name)
+        ax.semilogy(c.solution.t, np.maximum(case_integrand(cfg, name, c), 1e-16), label=name)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("index integrand")
     ax.legend(fontsize=8)
@@ -128,12 +154,12 @@ def write_figures(cfg: StudyConfig, cases: dict[str, CaseResult], out: Path) -> 
     fig.savefig(out / "fig4_11_index_integrand.png", dpi=110)
     plt.close(fig)
     fig, ax = plt.subplots(figsize=(8, 3))
-    for name in ("S1_nested", "S4"):
-        c = cases.get(name)
-        if c is not None and c.solution is not None and c.solution.U.size:
-            ax.plot(c.solution.t, c.solution.U[:, 0], label=f"{name} u[sy_t1_r]")
+    for name, c in cases.items():
+        if c.solution is not None and c.solution.status.is_optimal and c.solution.U.size:
+            label = "c [N s/m]" if _kind(name, c) == "damper" else "u [N]"
+            ax.plot(c.solution.t, c.solution.U[:, 0], label=f"{name}: {label}, slot sy_t1_r")
     ax.set_xlabel("t [s]")
-    ax.set_ylabel("actuator force [N]")
+    ax.set_ylabel("control")
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(out / "controls.png", dpi=110)

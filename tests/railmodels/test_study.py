@@ -31,7 +31,7 @@ def test_secondary_stiffness_gradient_matches_finite_differences(i):
 
 
 def test_orderings_hold_on_a_reduced_mesh():
-    cases = secondary_study(CFG)
+    cases = secondary_study(CFG, nlp=False)
     checks = check_orderings(cases)
     assert {c["ordering"] for c in checks} >= {"S4 <= S5", "S1_nested <= S4"}
     assert all(c["holds"] for c in checks), checks
@@ -62,7 +62,7 @@ def test_s5_is_the_trapezoidal_simulation_of_the_passive_car():
 
 
 def test_study_command_writes_results_and_figures(tmp_path, capsys):
-    assert main(["study", "--nt", "41", "--horizon", "0.4", "--out", str(tmp_path)]) in (0, None)
+    assert main(["study", "--nt", "41", "--horizon", "0.4", "--no-nlp", "--out", str(tmp_path)]) in (0, None)
     data = json.loads((tmp_path / "results.json").read_text())
     assert {"S1_nested", "S4", "S5"} <= set(data["cases"])
     for case in data["cases"].values():

@@ -1,0 +1,176 @@
+r"""Simultaneous co-design NLPs of the rail studies (S1 simultaneous, S2 linear semi-active dampers).
+
+The plant ``θ`` (e.g. ``k_sx, k_sy, k_sz``) becomes the static parameter vector of one NLP over states,
+controls and plant, scaled as ``p = θ / θ_ref``. Every stiffness and damping coefficient enters ``K`` and ``C``
+linearly, so the state matrix and the acceleration outputs are affine in ``p``:
+
+.. math::  A(p) = A_0 + \sum_i p_i θ_{ref,i} \frac{∂A}{∂θ_i},\qquad C_y(p) = C_0 + \sum_i p_i θ_{ref,i}
+    \frac{∂C_y}{∂θ_i}
+
+(exact; the derivatives come from the model). With ``r = C_y(p) ξ + D_y F_s + e(t)`` the integrand is
+``rᵀ W r`` (index 4.2a/4.1a), where the slot force is
+
+* **active (S1, P1, G1)**: ``F_s = u`` (the control), ``ξ' = A(p) ξ + B u + d(t)``;
+* **semi-active linear damper (S2, P2, G2)**: ``F_s = −c ∘ (R ξ)`` with damping coefficients ``c(t) ∈
+  [c_min, c_max]`` as the controls and ``R`` the relative velocity across each slot, so
+  ``ξ' = A(p) ξ − B (c ∘ R ξ) + d(t)`` — bilinear in ``(c, ξ)`` and in ``(p, ξ)``.
+
+Analytic Jacobians of ``f`` and gradients of the integrand are given to :func:`dtqp.nlp.solve_nlp`. Cases
+start from the reference plant with the trajectories of the corresponding QP case as initial guess (S4 for
+the active NLP, S5 — the passive car, i.e. ``c = c_ref`` — for the damper NLP).
+"""
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+import dtqp
+from dtqp.nlp import NLProblem, solve_nlp
+
+from .indices import index_derivatives, thesis_index
+from .studies import CaseResult, LQCase, StudyConfig
+
+#: Semi-active damping coefficient range [N s/m] (0 … 10× the composite car's lateral secondary damper).
+DAMPER_RANGE = (0.0, 5.5e5)
+
+
+def default_nlp_method() -> str:
+    """IPOPT when cyipopt is installed (several times faster here), else scipy trust-constr."""
+    import importlib.util
+    return "ipopt" if importlib.util.find_spec("cyipopt") is not None else "trust-constr"
+
+
+class SimultaneousCase:
+    """The simultaneous NLP of one study case.
+
+    Parameters
+    ----------
+    cfg : study configuration (mesh, horizon, speed, track).
+    plant : plant variable names held in ``p``.
+    theta_ref : reference plant values (the start, and the scale of ``p``).
+    bounds : ``(lo, hi)`` of every plant variable [N/m].
+    kind : ``"active"`` or ``"damper"``.
+    """
+
+    def __init__(self, cfg: StudyConfig, plant: Sequence[str], theta_ref: Sequence[float],
+                 bounds: tuple[float, float], kind: str = "active") -> None:
+        if kind not in ("active", "damper"):
+            raise ValueError(f"kind must be 'active' or 'damper'; got {kind!r}")
+        self.cfg, self.kind, self.plant = cfg, kind, tuple(plant)
+        self.lq = LQCase(cfg, "active", plant)
+        model = self.lq.model
+        self.theta_ref = np.asarray(theta_ref, dtype=float)
+        th = self.lq.theta_dict(self.theta_ref)
+        ss = model.state_space(th)
+        ders = model.derivatives(th)
+        index = thesis_index(model, cfg.index_name, th)
+        data = index.stacked()
+        dindex = index_derivatives(model, index, th)
+        self.B, self.D, self.W = ss.B, data.D, data.W
+        self.F, self.Fd = data.F, data.F_d
+        self.dA = np.stack([ders[n].A * s for n, s in zip(self.plant, self.theta_ref)])        # per unit p
+        self.dC = np.stack([dindex[n][0] * s for n, s in zip(self.plant, self.theta_ref)])
+        self.A0 = ss.A - np.tensordot(np.ones(len(self.plant)), self.dA, 1)
+        self.C0 = data.C - np.tensordot(np.ones(len(self.plant)), self.dC, 1)
+        self.R = model.damper_velocity_map()
+        self._cache: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+        self.p_bounds = (np.full(len(self.plant), bounds[0]) / self.theta_ref,
+                         np.full(len(self.plant), bounds[1]) / self.theta_ref)
+
+    # -- model pieces ------------------------------------------------------------------------------
+    def _A(self, P):
+        return self.A0 + np.tensordot(P, self.dA, 1)
+
+    def _C(self, P):
+        return self.C0 + np.tensordot(P, self.dC, 1)
+
+    def _track_terms(self, t):
+        """``(d(t), e(t))``, cached per time vector: the NLP evaluates f and L many times on the same mesh."""
+        key = (t.size, t[0], t[-1], float(np.sum(t)))
+        hit = self._cache.get(key)
+        if hit is None:
+            w, wd = self.lq.model.disturbance(self.lq.track, t)
+            hit = self._cache[key] = (self.lq.disturbance(t)[:, :, 0], w @ self.F.T + wd @ self.Fd.T)
+            if len(self._cache) > 8:
+                self._cache.pop(next(iter(self._cache)))
+        return hit
+
+    def _e(self, t):
+        return self._track_terms(t)[1]
+
+    def _force(self, X, U):
+        """Slot forces ``(n, 4)`` and their derivative with respect to the controls (elementwise)."""
+        if self.kind == "active":
+            return U
+        return -U * (X @ self.R.T)
+
+    def f(self, t, X, U, P):
+        return X @ self._A(P).T + self._force(X, U) @ self.B.T + self._track_terms(t)[0]
+
+    def jac(self, t, X, U, P):
+        n = t.size
+        A = self._A(P)
+        if self.kind == "active":
+            fx = np.broadcast_to(A, (n, *A.shape))
+            fu = np.broadcast_to(self.B, (n, *self.B.shape))
+        else:
+            fx = A[None] - np.einsum("ij,nj,jk->nik", self.B, U, self.R)
+            fu = -self.B[None] * (X @ self.R.T)[:, None, :]
+        fp = np.einsum("pij,nj->nip", self.dA, X)
+        return fx, fu, fp
+
+    def L(self, t, X, U, P):
+        r = X @ self._C(P).T + self._force(X, U) @ self.D.T + self._e(t)
+        return np.einsum("ni,ij,nj->n", r, self.W, r)
+
+    def L_grad(self, t, X, U, P):
+        r = X @ self._C(P).T + self._force(X, U) @ self.D.T + self._e(t)
+        g = 2 * r @ self.W                                   # dL/dr (n, ny)
+        gF = g @ self.D                                      # dL/dF_s (n, 4)
+        Lx = g @ self._C(P)
+        if self.kind == "active":
+            Lu = gF
+        else:
+            Lx = Lx - (gF * U) @ self.R
+            Lu = -gF * (X @ self.R.T)
+        Lp = np.einsum("ni,pij,nj->np", g, self.dC, X)
+        return Lx, Lu, Lp
+
+    def problem(self) -> NLProblem:
+        nx, nu = self.B.shape
+        bounds: list[Any] = [("x0", np.zeros(nx), np.zeros(nx)), ("p", self.p_bounds[0], self.p_bounds[1])]
+        if self.kind == "damper":
+            bounds.append(("u", [DAMPER_RANGE[0]] * nu, [DAMPER_RANGE[1]] * nu))
+        elif self.cfg.force_bound is not None:
+            bounds.append(("u", [-self.cfg.force_bound] * nu, [self.cfg.force_bound] * nu))
+        return NLProblem(0.0, self.cfg.horizon, self.f, nx, nu, len(self.plant), jac=self.jac, L=self.L,
+                         L_grad=self.L_grad, bounds=bounds, name=f"{self.cfg.model}-{self.kind}-simultaneous")
+
+    def solve(self, guess: dtqp.Solution, c_ref: float | None = None, verbose: int = 0,
+              max_iter: int = 500, method: str | None = None) -> dtqp.Solution:
+        """Solve from the reference plant; ``guess`` gives the state (and, for ``active``, control) start."""
+        nu = self.B.shape[1]
+        U0 = guess.U if self.kind == "active" else np.full((guess.t.size, nu), c_ref)
+        x_scale = np.maximum(np.max(np.abs(guess.X), axis=0), 1e-6)
+        u_scale = np.maximum(np.max(np.abs(U0), axis=0), 1.0)
+        scaling = dtqp.Scaling(x=x_scale, u=u_scale, p=1.0)
+        return solve_nlp(self.problem(), nt=self.cfg.nt, defects="TR", quadrature="CTR",
+                         initial_guess=(guess.X, U0, np.ones(len(self.plant))), scaling=scaling,
+                         method=method or default_nlp_method(), options={"max_iter": max_iter}, verbose=verbose)
+
+
+def simultaneous_result(name: str, case: SimultaneousCase, sol: dtqp.Solution, elapsed: float) -> CaseResult:
+    theta = sol.P * case.theta_ref if sol.P.size and np.all(np.isfinite(sol.P)) else case.theta_ref * np.nan
+    return CaseResult(name, float(sol.objective), dict(zip(case.plant, map(float, theta))), sol.status.value,
+                      elapsed, None, sol, {"kind": case.kind, "nlp_message": sol.message,
+                                           "kkt_primal": sol.certificate.primal_residual if sol.certificate else None})
+
+
+def run_simultaneous(name: str, case: SimultaneousCase, guess: dtqp.Solution, c_ref: float | None = None,
+                     verbose: int = 0) -> CaseResult:
+    start = time.perf_counter()
+    sol = case.solve(guess, c_ref, verbose=verbose)
+    return simultaneous_result(name, case, sol, time.perf_counter() - start)
