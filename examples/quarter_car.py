@@ -79,3 +79,50 @@ def main() -> dtqp.codesign.CodesignResult:
 
 if __name__ == "__main__":
     main()
+
+
+def simultaneous_problem() -> "dtqp.nlp.NLProblem":
+    """The same co-design as one NLP: plant ``p = (k_s / 1e4, b_s / 1e3)`` as static parameters.
+
+    ``A`` and the sprung acceleration ``C x + D u`` are affine in ``p``, so ``f = A(p) x + B u + d`` and the
+    integrand ``w1 x1² + w2 (C(p) x + D u)² + w3 u²`` get exact Jacobians and gradients.
+    """
+    from dtqp.nlp import NLProblem
+
+    scale = np.array([1e4, 1e3])
+    A0, B = matrices(0.0, 0.0)
+    dA = np.stack([matrices(1.0, 0.0)[0] - A0, matrices(0.0, 1.0)[0] - A0]) * scale[:, None, None]
+    D = B[3]
+    rate = road_rate()
+
+    def A(P):
+        return A0 + np.tensordot(P, dA, 1)
+
+    def f(t, X, U, P):
+        d = np.zeros_like(X)
+        d[:, 0] = -rate(t)
+        return X @ A(P).T + U @ B.T + d
+
+    def jac(t, X, U, P):
+        n = t.size
+        return (np.broadcast_to(A(P), (n, 4, 4)), np.broadcast_to(B, (n, 4, 1)),
+                np.einsum("pij,nj->nip", dA, X))
+
+    def accel(X, U, P):
+        return X @ A(P)[3] + U[:, 0] * D[0]
+
+    def L(t, X, U, P):
+        return W1 * X[:, 0] ** 2 + W2 * accel(X, U, P) ** 2 + W3 * U[:, 0] ** 2
+
+    def L_grad(t, X, U, P):
+        a = accel(X, U, P)
+        Lx = 2 * W2 * a[:, None] * A(P)[3][None, :]
+        Lx[:, 0] += 2 * W1 * X[:, 0]
+        Lu = (2 * W2 * a * D[0] + 2 * W3 * U[:, 0])[:, None]
+        Lp = 2 * W2 * a[:, None] * np.einsum("pj,nj->np", dA[:, 3, :], X)
+        return Lx, Lu, Lp
+
+    lo, hi = np.array(BOUNDS).T / scale
+    return NLProblem(0.0, TF, f, 4, 1, 2, jac=jac, L=L, L_grad=L_grad,
+                     bounds=[("x0", np.zeros(4), np.zeros(4)), ("p", lo, hi),
+                             ("x", [None, None, -RATTLE, None], [None, None, RATTLE, None])])

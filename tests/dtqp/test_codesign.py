@@ -135,3 +135,17 @@ def test_errors(kwargs, match):
 def test_exact_gradient_needs_derivatives():
     with pytest.raises(dtqp.ValidationError, match="needs build to return"):
         nested_codesign(lambda th: qc.build(th)[0], THETA0, qc.BOUNDS, transcription=NT)
+
+
+def test_nested_and_simultaneous_codesign_agree():
+    """The quarter car as one NLP over states, control and plant reaches the nested optimum."""
+    from dtqp.nlp import solve_nlp
+    nested = nested_codesign(qc.build, THETA0, qc.BOUNDS, log_scale=True, transcription={"nt": 101})
+    start = dtqp.solve(qc.build(THETA0)[0], nt=101)
+    scaling = dtqp.Scaling(x=np.maximum(np.abs(start.X).max(axis=0), 1e-4), u=max(np.abs(start.U).max(), 1.0))
+    sim = solve_nlp(qc.simultaneous_problem(), nt=101, method="trust-constr", scaling=scaling,
+                    initial_guess=(start.X, start.U, THETA0 / [1e4, 1e3]))
+    assert sim.status is dtqp.Status.OPTIMAL
+    assert sim.objective == pytest.approx(nested.objective, rel=1e-7)
+    np.testing.assert_allclose(sim.P * [1e4, 1e3], nested.theta, rtol=1e-4)
+    assert nested.objective <= sim.objective * (1 + 1e-9)  # the nested inner optimum is global
