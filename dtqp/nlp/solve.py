@@ -16,6 +16,7 @@ solution (primal: defects and linear rows; dual: the Lagrangian gradient; gap: c
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Mapping
 from typing import Any
 
@@ -69,8 +70,8 @@ def _options(options: SolverOptions | Mapping[str, Any] | None) -> SolverOptions
 class _Scaled:
     """The transcription's functions in scaled variables ``z̃`` (``z = D z̃ + s``, defect rows ``E ζ``)."""
 
-    def __init__(self, tr: NLPTranscription, scaling: Scaling | None) -> None:
-        self.tr = tr
+    def __init__(self, tr: NLPTranscription, scaling: Scaling | None, objective_scale: float = 1.0) -> None:
+        self.tr, self.sigma = tr, float(objective_scale)
         lay = tr.layout
         if scaling is None:
             self.d, self.s = np.ones(lay.n), np.zeros(lay.n)
@@ -89,13 +90,13 @@ class _Scaled:
         return (z - self.s) / self.d
 
     def objective(self, zt):
-        return self.tr.objective(self.z(zt))
+        return self.sigma * self.tr.objective(self.z(zt))
 
     def gradient(self, zt):
-        return self.d * self.tr.gradient(self.z(zt))
+        return self.sigma * self.d * self.tr.gradient(self.z(zt))
 
     def objective_hessian(self, zt):
-        return (self.D @ self.tr.objective_hessian(self.z(zt)) @ self.D).tocsr()
+        return (self.sigma * (self.D @ self.tr.objective_hessian(self.z(zt)) @ self.D)).tocsr()
 
     def defects(self, zt):
         return self.e * self.tr.defects(self.z(zt))
@@ -110,7 +111,7 @@ class _Scaled:
 def solve_nlp(problem: NLProblem, nt: int | None = 100, defects: str = "TR",
               quadrature: str | Quadrature | None = None, mesh: str | ArrayLike = "ED", *,
               method: str = "trust-constr", hessian: str = "exact", jacobian: str = "auto",
-              initial_guess: Any = None, scaling: Scaling | None = None,
+              initial_guess: Any = None, scaling: Scaling | None = None, objective_scale: float = 1.0,
               options: SolverOptions | Mapping[str, Any] | None = None, ordering: str = "blocked",
               verbose: int = 0) -> Solution:
     """Transcribe a nonlinear problem (TR or HS defects) and solve the sparse NLP.
@@ -131,6 +132,9 @@ def solve_nlp(problem: NLProblem, nt: int | None = 100, defects: str = "TR",
         or a tuple ``(X (nt, n_states), U (nt, n_controls), P (n_params,))``.
     scaling : a :class:`~dtqp.scaling.Scaling` whose ``u, x, p`` scales and shifts are used (its automatic
         Ruiz equilibration is a QP device and is not applied here).
+    objective_scale : factor ``σ`` the optimizer's objective is multiplied by (multipliers are returned for the
+        unscaled problem). trust-constr's ``gtol`` is absolute: for an objective of size ``1e-6`` (physical
+        units) give ``σ ≈ 1e6``, or it may stop early, far from the optimum.
     options : :class:`~dtqp.backends.base.SolverOptions` or a dict of its fields: ``tol`` (default 1e-8:
         ``gtol``/``barrier_tol`` of trust-constr, ``tol`` of IPOPT), ``max_iter`` (default 3000),
         ``time_limit`` [s], ``native`` (optimizer options passed unchanged).
@@ -151,6 +155,9 @@ def solve_nlp(problem: NLProblem, nt: int | None = 100, defects: str = "TR",
         raise ValidationError(f"hessian must be one of {list(HESSIANS)}; got {hessian!r}")
     if not isinstance(verbose, (int, np.integer)) or not 0 <= verbose <= 3:
         raise ValidationError(f"verbose must be an integer 0..3; got {verbose!r}")
+    if not (isinstance(objective_scale, (int, float, np.integer, np.floating)) and np.isfinite(objective_scale)
+            and objective_scale > 0):
+        raise ValidationError(f"objective_scale must be a positive finite number; got {objective_scale!r}")
     if scaling is not None and not isinstance(scaling, Scaling):
         raise ValidationError(f"scaling must be a dtqp.Scaling or None; got {type(scaling).__name__}")
     opts = _options(options)
@@ -159,11 +166,16 @@ def solve_nlp(problem: NLProblem, nt: int | None = 100, defects: str = "TR",
     t0 = time.perf_counter()
     z0 = tr.initial_point(initial_guess)
     tr.check_callables(z0)
-    sc = _Scaled(tr, scaling)
+    sc = _Scaled(tr, scaling, objective_scale)
     timings["setup"] = time.perf_counter() - t0
     name = method
     if tr.infeasible:
         return _failed(tr.lq, Status.INFEASIBLE, "; ".join(tr.infeasible), name, timings, start)
+    g0 = float(np.max(np.abs(sc.gradient(sc.zt(z0))), initial=0.0))
+    if 0 < g0 < 1e2 * opts.tol:
+        warnings.warn(f"dtqp.nlp: the objective gradient at the initial guess is {g0:.1e}, within 100x of tol="
+                      f"{opts.tol:g}; the optimizer's stopping test may end far from the optimum. Give "
+                      f"objective_scale ≈ 1/(typical objective) (e.g. {1 / g0:.0e})", stacklevel=2)
     run = _run_trust_constr if method == "trust-constr" else _run_ipopt
     t0 = time.perf_counter()
     status, zt, y_def, y_eq, y_in, mu, message, info = run(sc, sc.zt(z0), opts, hessian, verbose)
@@ -180,7 +192,8 @@ def solve_nlp(problem: NLProblem, nt: int | None = 100, defects: str = "TR",
         message += (f"; the optimizer stopped on its own test but the KKT residuals exceed {KKT_TOL:g} "
                     f"({certificate.summary().split(' (tol')[0]}): tighten options['tol'] or check the scaling")
     z = sc.z(zt)
-    multipliers = _multipliers(tr, sc.e * y_def, y_eq, y_in, mu / sc.d)
+    sigma = sc.sigma
+    multipliers = _multipliers(tr, sc.e * y_def / sigma, y_eq / sigma, y_in / sigma, mu / (sigma * sc.d))
     U, X, P, Um = tr.layout.unpack(z)
     timings["total"] = time.perf_counter() - start
     sol = Solution(status, tr.objective(z), tr.t.copy(), X, U, P, Um, multipliers, certificate, timings, name,

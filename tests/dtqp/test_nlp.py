@@ -456,3 +456,18 @@ def test_grouped_defect_hessian_matches_dense_differences(rng, defects):
     z, v = rng.normal(size=tr.n), rng.normal(size=tr.n_defects)
     dense = fd_jacobian(lambda x: tr.defects_vjp(x, v), z, np.ones((tr.n, tr.n)), np.arange(tr.n)).toarray()
     np.testing.assert_allclose(tr.defects_hessian(z, v).toarray(), 0.5 * (dense + dense.T), atol=1e-8)
+
+
+def test_objective_scale_for_tiny_objectives():
+    """An objective in tiny units: warned about, and solved like the unit-scaled one with objective_scale."""
+    unit = pendulum_problem(lagrange=[("x", "x", np.eye(2)), ("u", "u", [[0.1]])], L=None, L_grad=None)
+    tiny = unit.replace(lagrange=[("x", "x", 1e-6 * np.eye(2)), ("u", "u", [[1e-7]])])
+    ref = solve_nlp(unit, nt=21)
+    with pytest.warns(UserWarning, match="objective_scale"):
+        solve_nlp(tiny, nt=21, options={"max_iter": 5})
+    sol = solve_nlp(tiny, nt=21, objective_scale=1e6)
+    assert sol.status is dtqp.Status.OPTIMAL
+    assert abs(sol.objective * 1e6 - ref.objective) < 1e-9 * ref.objective
+    np.testing.assert_allclose(sol.multipliers.defects * 1e6, ref.multipliers.defects, atol=1e-8)
+    with pytest.raises(ValidationError, match="objective_scale must be a positive finite number; got 0"):
+        solve_nlp(tiny, nt=21, objective_scale=0)
