@@ -272,6 +272,8 @@ class StageMap:
         if nm:
             wz[:, dims.ns + nu:] = lay.um
         self.wz = wz
+        self._buffers: tuple[NDArray, NDArray, NDArray] | None = None
+        self._unused = np.zeros(0, np.int64)
 
     def _positions(self, sel: NDArray, cols: NDArray, base: NDArray) -> tuple[NDArray, NDArray, NDArray]:
         """Position in ``w`` of each variable relative to interval level ``base`` (``2k``), whether it is
@@ -284,7 +286,11 @@ class StageMap:
         return _same_pattern(qp.H, self.H_key) and _same_pattern(qp.Aeq, self.A_key)
 
     def extract(self, qp: QPData) -> StageData:
-        """The stage blocks of ``qp`` (same pattern as the QP this map was built from)."""
+        """The stage blocks of ``qp`` (same pattern as the QP this map was built from).
+
+        ``L``, ``E1`` and ``Ew`` live in buffers of this map that the next extraction overwrites (no page faults
+        for fresh arrays in a co-design loop); callers must not modify them.
+        """
         d = self.dims
         N, nx, nw = d.N, d.nx, d.nw
         H, A = _canonical(qp.H), _canonical(qp.Aeq)
@@ -292,23 +298,25 @@ class StageMap:
             i, j = int(self._h_bad_pairs[0][0]), int(self._h_bad_pairs[1][0])
             raise UnsupportedStructure(f"the Hessian couples z[{i}] and z[{j}], which are not in one mesh interval "
                                        "(e.g. a Mayer term x0ᵀ M xf); the riccati sweep needs stage-wise costs")
-        L = np.zeros((N + 1, nw, nw))
+        if self._buffers is None:  # the pattern fixes which entries are written: later extractions overwrite them
+            self._buffers = (np.zeros((N + 1, nw, nw)), np.zeros((N, nx, nx)), np.zeros((N, nx, nw)))
+        L, E1, Ew = self._buffers
         Lf = L.reshape(-1)
         Lf[self.L_flat] = H.data[self.L_sel]
         Lf[self.f_flat] = qp.f
         Lf[self.f_flatT] = qp.f
         # a variable that appears nowhere (e.g. u_N under left-Euler quadrature) is indifferent: the cost ½ z_i²
         # changes no other variable and picks z_i = 0, as the regularized KKT solve does
-        unused = ((np.diff(H.indptr) == 0) & (np.diff(A.indptr) == 0) & (np.diff(qp.Aineq.tocsc().indptr) == 0)
-                  & (qp.f == 0))
-        Lf[self.diag_flat[unused]] += 1.0
+        unused = np.flatnonzero((np.diff(H.indptr) == 0) & (np.diff(A.indptr) == 0)
+                                & (np.diff(qp.Aineq.tocsc().indptr) == 0) & (qp.f == 0))
+        Lf[self._unused] = 0.0
+        self._unused = self.diag_flat[unused]
+        Lf[self._unused] = 1.0
         Cx = None
         if self.Cx_sel.size:
             Cx = np.zeros((N, nw, nx))
             Cx.reshape(-1)[self.Cx_flat] = H.data[self.Cx_sel]
-        E1 = np.zeros((N, nx, nx))
         E1.reshape(-1)[self.e1_flat] = A.data[self.e1_sel]
-        Ew = np.zeros((N, nx, nw))
         Ewf = Ew.reshape(-1)
         Ewf[self.ew_flat] = A.data[self.ew_sel]
         Ewf[self.rhs_flat] = -qp.beq[self.defect_rows]

@@ -118,7 +118,6 @@ class RiccatiBackend(Backend):
                                    start, info)
         except _SweepFailed as exc:
             return self._fall_back(qp, options, warm_start, fallback, f"riccati sweep failed: {exc}", start, info)
-        t_sweep = time.perf_counter() - start
         tol = float(options.tol)
         if rel > np.sqrt(tol):
             return self._fall_back(qp, options, warm_start, fallback,
@@ -134,8 +133,7 @@ class RiccatiBackend(Backend):
             n_viol = int(np.sum(qp.Aineq @ z - qp.bineq > tol) + np.sum(qp.lb - z > tol) + np.sum(z - qp.ub > tol))
             return self._fall_back(qp, options, warm_start, fallback,
                                    f"the equality-constrained optimum violates {n_viol} inequalities/bounds "
-                                   f"(relative violation {violation:.1e} > tol {tol:.0e})", start, info,
-                                   t_riccati=t_sweep)
+                                   f"(relative violation {violation:.1e} > tol {tol:.0e})", start, info)
         elapsed = time.perf_counter() - start
         status = Status.OPTIMAL if rel <= tol else Status.OPTIMAL_INACCURATE
         extra = "" if not qp.has_inequalities else "; inequalities inactive (checked)"
@@ -166,15 +164,14 @@ class RiccatiBackend(Backend):
             z, y_eq, rel = riccati_sweep(data, smap, source, check)
             t2 = time.perf_counter()
         d = data.dims
-        info.update(extract=t1 - t0, sweep=t2 - t1, check=time.perf_counter() - t2, reused=self.reuses > 0,
+        info.update(extract=t1 - t0, sweep=t2 - t1, reused=self.reuses > 0,
                     dims=f"{d.N} stages, state {d.ns} (x {d.nx}, u {d.nu}, p {d.n_p}, 1, nu {d.mt}), "
                          f"input {d.nv}", relative_residual=rel)
         return z, y_eq, rel
 
     # -- fallback --------------------------------------------------------------------------------------
     def _fall_back(self, qp: QPData, options: SolverOptions, warm_start: WarmStart | None, fallback: Any,
-                   reason: str, start: float, info: dict[str, Any], t_riccati: float | None = None
-                   ) -> BackendResult:
+                   reason: str, start: float, info: dict[str, Any]) -> BackendResult:
         if fallback is None:
             raise ValidationError(f"qp must suit the riccati sweep when options.native['fallback'] is None; {reason}")
         name = generic_backend(qp) if fallback is _DEFAULT else str(fallback).lower()
@@ -196,8 +193,8 @@ _CONTROLLER: list = []
 
 
 def _single_thread_blas() -> contextlib.AbstractContextManager:
-    """Limit BLAS to one thread during the sweep (its products are 40x40: threads only add overhead, 1.5-2x on
-    2 cores). Uses ``threadpoolctl`` when installed, else does nothing (set ``OPENBLAS_NUM_THREADS=1``)."""
+    """Limit BLAS to one thread during the sweep: its products are ~40x40, where threads only add overhead.
+    Uses ``threadpoolctl`` when installed, else does nothing (``OPENBLAS_NUM_THREADS=1`` has the same effect)."""
     if not _CONTROLLER:
         try:
             from threadpoolctl import ThreadpoolController
@@ -228,7 +225,7 @@ def riccati_sweep(data: StageData, smap: StageMap, qp: QPData, check: bool = Tru
     N, nx, nu, nm, ns, nv, nw = d.N, d.nx, d.nu, d.nm, d.ns, d.nv, d.nw
     # dynamics x_{k+1} = X_k w_k, X_k = -E1_k^{-1} Ew_k (one factorization when all E1_k are equal) --------
     E1 = data.E1
-    blocks, group = _distinct_blocks(E1)
+    blocks, group = _distinct_blocks(E1, verify=not check)  # with check, a wrong grouping shows as a residual
     if blocks.shape[0] == 1 and np.array_equal(blocks[0], np.eye(nx)):
         solve_E1 = None  # E1 = I (EF, ZO, RK4)
         X = -data.Ew
@@ -258,8 +255,9 @@ def riccati_sweep(data: StageData, smap: StageMap, qp: QPData, check: bool = Tru
     if not np.all(np.isfinite(X)):
         raise _SweepFailed("a defect block E1 (coefficient of x_{k+1}) is singular")
     L = data.L
-    if data.Cx is not None:
+    if data.Cx is not None:  # midpoint couplings with x_{k+1}; data.L itself is left as extracted
         CX = np.matmul(data.Cx, X)
+        L = L.copy()
         L[:N] += CX + np.swapaxes(CX, 1, 2)
         del CX
     # backward sweep -------------------------------------------------------------------------------------
@@ -374,10 +372,10 @@ def _stage_residual(data: StageData, smap: StageMap, qp: QPData, W: NDArray, g: 
     return float(max(stat / (1.0 + f_scale), r_eq / (1.0 + b_scale)))
 
 
-def _distinct_blocks(E: NDArray) -> tuple[NDArray, NDArray]:
+def _distinct_blocks(E: NDArray, verify: bool = True) -> tuple[NDArray, NDArray]:
     """The distinct blocks of ``E`` ``(N, n, n)`` and the group of each (exact equality; an equidistant mesh
-    gives a handful, from the rounding of ``h``). A fingerprint of the bits groups, an exact comparison confirms;
-    if it does not, every block is its own group."""
+    gives a handful, from the rounding of ``h``). A 64-bit fingerprint of the bits groups; with ``verify`` an exact
+    comparison confirms (if it does not, every block is its own group)."""
     N = E.shape[0]
     if N == 0:
         return E, np.zeros(0, np.intp)
@@ -386,7 +384,7 @@ def _distinct_blocks(E: NDArray) -> tuple[NDArray, NDArray]:
     keys = (flat.view(np.uint64) * odd).sum(axis=1)  # exact integer fingerprint of the bits (mod 2^64)
     _, first, group = np.unique(keys, return_index=True, return_inverse=True)
     group = group.ravel()
-    if first.size < N and not np.array_equal(flat, flat[first][group]):
+    if verify and first.size < N and not np.array_equal(flat, flat[first][group]):
         return E, np.arange(N)
     return E[first], group
 

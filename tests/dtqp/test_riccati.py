@@ -265,3 +265,18 @@ def test_unknown_native_option_and_self_fallback_rejected():
     bounded = dtqp.transcribe(spring_problem(bounds=[("u", [-0.3], [0.3])]), nt=20)
     with pytest.raises(ValidationError, match=r"options\.native\['fallback'\] must name another backend"):
         dtqp.solve(bounded, solver="riccati", options={"native": {"fallback": "riccati"}})
+
+
+def test_distinct_defect_blocks_and_unchecked_sweep(rng):
+    from dtqp.backends.riccati_ import _distinct_blocks
+    E = rng.standard_normal((3, 4, 4))
+    stack = E[[0, 1, 0, 2, 1, 1]]
+    for verify in (True, False):
+        blocks, group = _distinct_blocks(stack, verify)
+        np.testing.assert_array_equal(blocks[group], stack)
+        assert blocks.shape[0] == 3
+    tr = dtqp.transcribe(spring_problem(), nt=40, defects="TR")
+    checked = dtqp.solve(tr, solver="riccati")
+    unchecked = dtqp.solve(tr, solver="riccati", options={"native": {"check": False}})
+    assert on_riccati(unchecked) and unchecked.certificate.certified
+    np.testing.assert_allclose(unchecked.z, checked.z, rtol=0, atol=1e-13)
