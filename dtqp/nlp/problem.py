@@ -110,10 +110,11 @@ class NLProblem:
         def jac(t, X, U, P):
             return A(t), B(t), G(t)
 
-        fields = dict(t0=problem.t0, tf=problem.tf, f=f, jac=jac, n_states=problem.n_states,
-                      n_controls=problem.n_controls, n_params=problem.n_params, lagrange=problem.lagrange,
-                      mayer=problem.mayer, bounds=problem.bounds, equality=problem.equality,
-                      inequality=problem.inequality, name=problem.name, metadata=problem.metadata)
+        fields: dict[str, Any] = {
+            "t0": problem.t0, "tf": problem.tf, "f": f, "jac": jac, "n_states": problem.n_states,
+            "n_controls": problem.n_controls, "n_params": problem.n_params, "lagrange": problem.lagrange,
+            "mayer": problem.mayer, "bounds": problem.bounds, "equality": problem.equality,
+            "inequality": problem.inequality, "name": problem.name, "metadata": problem.metadata}
         fields.update(changes)
         return cls(**fields)
 

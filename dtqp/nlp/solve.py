@@ -212,7 +212,8 @@ def _run_trust_constr(sc: _Scaled, zt0: NDArray, opts: SolverOptions, hessian: s
         obj_hess, con_hess = sc.objective_hessian, sc.defects_hessian
     else:
         # the quadratic part alone has an exact constant Hessian; quasi-Newton only where something is nonlinear
-        obj_hess = quasi() if tr.has_samples else (lambda zt, H=sc.objective_hessian(zt0): H)
+        H0 = None if tr.has_samples else sc.objective_hessian(zt0)
+        obj_hess = quasi() if tr.has_samples else (lambda zt: H0)
         con_hess = quasi()
     constraints = [so.NonlinearConstraint(sc.defects, 0.0, 0.0, jac=sc.defects_jacobian, hess=con_hess)]
     n_eq, n_in = sc.Aeq.shape[0], sc.Aineq.shape[0]

@@ -41,10 +41,11 @@ from numpy.typing import ArrayLike, NDArray
 from ..affine import StackedAffine
 from ..defects import defect_method
 from ..errors import ValidationError
-from ..quadrature import DEFAULT_PAIRING, Quadrature, quadrature as lookup_quadrature
+from ..quadrature import DEFAULT_PAIRING, Quadrature
+from ..quadrature import quadrature as lookup_quadrature
 from ..transcription import Transcription
 from .problem import NLProblem
-from .sparsity import CENTRAL_STEP, HessianDifferences, boolean_pattern, fd_jacobian, group_columns
+from .sparsity import CENTRAL_STEP, HessianDifferences, fd_jacobian, group_columns
 
 #: Defect methods the NLP path implements.
 NLP_METHODS = ("trapezoidal", "hermite-simpson")

@@ -13,7 +13,7 @@ import scipy.sparse as sp
 
 import dtqp
 from dtqp.errors import SolverNotInstalledError, UnknownNameError, ValidationError
-from dtqp.nlp import NLPTranscription, NLProblem, fd_jacobian, group_columns, solve_nlp
+from dtqp.nlp import NLProblem, NLPTranscription, fd_jacobian, group_columns, solve_nlp
 from dtqp.nlp.sparsity import HessianDifferences
 from tests.conftest import PEER_CASES
 
@@ -270,9 +270,9 @@ def test_parameter_exact_discrete_answer(defects):
     sol = solve_nlp(problem, nt=nt, defects=defects)  # no jac: grouped finite differences
     h, r = 1.0 / (nt - 1), np.exp(-2.0 / (nt - 1))
     if defects == "TR":
-        step = lambda p: (1 - p * h / 2) / (1 + p * h / 2)  # noqa: E731
+        step = lambda p: (1 - p * h / 2) / (1 + p * h / 2)
     else:
-        step = lambda p: (1 - p * h / 2 + (p * h) ** 2 / 12) / (1 + p * h / 2 + (p * h) ** 2 / 12)  # noqa: E731
+        step = lambda p: (1 - p * h / 2 + (p * h) ** 2 / 12) / (1 + p * h / 2 + (p * h) ** 2 / 12)
     p_exact = so.brentq(lambda p: step(p) - r, 0.1, 10.0, xtol=1e-14)
     assert sol.status is dtqp.Status.OPTIMAL, sol.message
     assert abs(sol.P[0] - p_exact) < 1e-6 and abs(sol.objective) < 1e-8
@@ -429,7 +429,7 @@ def test_docs_code_block_runs(capsys):
     from pathlib import Path
 
     text = (Path(__file__).resolve().parents[2] / "docs" / "nlp.md").read_text()
-    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.DOTALL)
     namespace: dict = {}
     for block in blocks:
         exec(compile(block, "docs/nlp.md", "exec"), namespace)  # noqa: S102 - our own documentation
