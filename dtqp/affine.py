@@ -18,6 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.sparse as sp
 from numpy.typing import NDArray
 
 
@@ -67,6 +68,30 @@ class StackedAffine:
         if not rows:
             return np.zeros(0, np.intp), np.zeros(0, np.intp), np.zeros(0)
         return np.concatenate(rows), np.concatenate(cols), np.concatenate(vals)
+
+    def csr(self, n_cols: int) -> sp.csr_matrix:
+        """The linear part as a CSR matrix built directly, without sorting or summing duplicates.
+
+        Every row holds the same entries (one per identity block, ``n_b`` per coefficient block), so
+        ``indptr`` is regular and the data are the concatenated blocks. Only valid when no two blocks of a
+        sample refer to the same variable (true for defects: ``x_k, x_{k+1}, u_k, ...`` are distinct).
+        """
+        ns, dim = self.n_samples, self.dim
+        vals, cols = [], []
+        for coef, index in zip(self.coefs, self.indices):
+            if coef is None:
+                vals.append(np.ones((ns, dim, 1)))
+                cols.append(index[:, :, None])
+            else:
+                vals.append(np.broadcast_to(coef, (ns, dim, index.shape[1])))
+                cols.append(np.broadcast_to(index[:, None, :], (ns, dim, index.shape[1])))
+        width = sum(v.shape[2] for v in vals)
+        data = np.concatenate(vals, axis=2).reshape(-1) if vals else np.zeros(0)
+        indices = (np.concatenate(cols, axis=2).reshape(-1) if cols else np.zeros(0)).astype(np.int32)
+        indptr = np.arange(0, ns * dim * width + 1, max(width, 1), dtype=np.int32)[:ns * dim + 1]
+        if width == 0:
+            indptr = np.zeros(ns * dim + 1, dtype=np.int32)
+        return sp.csr_matrix((data, indices, indptr), shape=(ns * dim, n_cols))
 
     def evaluate(self, z: NDArray) -> NDArray:
         """The values ``(n_samples, dim)`` at a decision vector ``z``."""

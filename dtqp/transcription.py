@@ -269,7 +269,9 @@ class Transcription:
         # equality rows: defects, fixed variables, linear equalities --------------------------------
         eq, eq_rhs, eq_groups = _Coo.empty(), [], {}
         defects = self.method.defects(disc).to_affine(self._interval_index())
-        eq_groups["defects"] = eq.add_affine(defects)
+        defect_rows = defects.csr(n)  # regular rows, assembled directly (the bulk of A_eq)
+        eq.n_rows = defect_rows.shape[0]  # the other equality rows follow the defects
+        eq_groups["defects"] = slice(0, eq.n_rows)
         eq_rhs.append(-defects.offset_or_zero().ravel())
         fixed_map = StackedAffine(1, fixed.size)
         fixed_map.add_block(None, fixed[:, None])
@@ -286,7 +288,9 @@ class Transcription:
                     coo.add_affine(aff)
                     rhs.append((b - aff.offset_or_zero()).ravel())
                 groups[f"{kind}[{i}]"] = slice(first, coo.n_rows)
-        Aeq = self._matrix("Aeq", *eq.arrays(), (eq.n_rows, n))
+        rows, cols, vals = eq.arrays()
+        others = self._matrix("Aeq", rows - defect_rows.shape[0], cols, vals, (eq.n_rows - defect_rows.shape[0], n))
+        Aeq = (sp.vstack([defect_rows, others.tocsr()], format="csr") if others.shape[0] else defect_rows).tocsc()
         Aineq = self._matrix("Aineq", *ineq.arrays(), (ineq.n_rows, n))
         beq = np.concatenate(eq_rhs) if eq_rhs else np.zeros(0)
         bineq = np.concatenate(ineq_rhs) if ineq_rhs else np.zeros(0)
