@@ -1,8 +1,16 @@
 """Time meshes (registry).
 
 A mesh maps ``(t0, tf, n_points)`` to an increasing vector of node times including both ends.
-``"ED"`` (alias ``"equidistant"``) is uniform; ``"USER"`` takes the user's points. Further meshes (e.g.
-Legendre–Gauss–Lobatto) register themselves with :func:`register_mesh`.
+``"ED"`` (alias ``"equidistant"``) is uniform; ``"USER"`` takes the user's points. Further meshes register
+themselves with :func:`register_mesh`. On ``τ ∈ [-1, 1]`` with ``t = t0 + (tf - t0)(τ + 1)/2`` and
+``N = n_points - 1``:
+
+* ``"LGL"`` Legendre–Gauss–Lobatto: ``τ = ±1`` and the roots of ``P_N'``, by Newton's method on the
+  three-term Legendre recurrence from the Chebyshev–Gauss–Lobatto points (the update
+  ``τ ← τ - (τ P_N - P_{N-1}) / ((N + 1) P_N)``, quadratically convergent, ``O(N)`` memory, no tables);
+  the nodes are symmetrized after the iteration;
+* ``"CGL"`` Chebyshev–Gauss–Lobatto: ``τ_j = -cos(π j / N)``, evaluated as ``sin(π (2j - N) / (2N))``,
+  which is exactly antisymmetric and accurate near ``τ = ±1``.
 """
 from __future__ import annotations
 
@@ -36,6 +44,67 @@ def equidistant(t0: float, tf: float, n_points: int) -> NDArray[np.float64]:
 register_mesh("equidistant", equidistant, ("ED",))
 
 
+def _legendre_pair(tau: NDArray[np.float64], N: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``P_N(τ)`` and ``P_{N-1}(τ)`` by the three-term recurrence (``N ≥ 1``)."""
+    p_prev, p = np.ones_like(tau), tau.copy()
+    for k in range(2, N + 1):
+        p_prev, p = p, ((2 * k - 1) * tau * p - (k - 1) * p_prev) / k
+    return p, p_prev
+
+
+def lgl_nodes(n_points: int) -> NDArray[np.float64]:
+    """Legendre–Gauss–Lobatto nodes on ``[-1, 1]``, increasing (see the module docstring)."""
+    N = n_points - 1
+    if N == 1:
+        return np.array([-1.0, 1.0])
+    tau = cgl_nodes(n_points)
+    for _ in range(100):
+        p, p_prev = _legendre_pair(tau, N)
+        step = (tau * p - p_prev) / ((N + 1) * p)
+        tau = tau - step
+        if np.max(np.abs(step)) <= 4 * np.finfo(float).eps:
+            break
+    tau = 0.5 * (tau - tau[::-1])
+    tau[0], tau[-1] = -1.0, 1.0
+    return tau
+
+
+def lgl_weights(n_points: int) -> NDArray[np.float64]:
+    """Gauss–Lobatto quadrature weights ``2 / (N (N + 1) P_N(τ_j)²)`` at the LGL nodes on ``[-1, 1]``."""
+    N = n_points - 1
+    p, _ = _legendre_pair(lgl_nodes(n_points), N)
+    return 2.0 / (N * (N + 1) * p ** 2)
+
+
+def cgl_nodes(n_points: int) -> NDArray[np.float64]:
+    """Chebyshev–Gauss–Lobatto nodes on ``[-1, 1]``, increasing (see the module docstring)."""
+    N = n_points - 1
+    return np.sin(np.pi * (2 * np.arange(n_points) - N) / (2 * N))
+
+
+def _on_horizon(nodes: Callable[[int], NDArray[np.float64]]) -> MeshFunction:
+    def mesh(t0: float, tf: float, n_points: int) -> NDArray[np.float64]:
+        t = t0 + (tf - t0) * 0.5 * (nodes(n_points) + 1.0)
+        t[0], t[-1] = t0, tf
+        return t
+    mesh.__doc__ = f"{nodes.__doc__.split(' on ')[0]} mapped to ``[t0, tf]``."
+    return mesh
+
+
+register_mesh("legendre-gauss-lobatto", _on_horizon(lgl_nodes), ("LGL",))
+register_mesh("chebyshev-gauss-lobatto", _on_horizon(cgl_nodes), ("CGL",))
+
+
+def mesh_key(mesh: str | ArrayLike) -> str:
+    """The registered name of a mesh name or alias, ``"user"`` for user points (unknown names raise)."""
+    if not isinstance(mesh, str):
+        return "user"
+    key = _ALIASES.get(mesh.lower())
+    if key is None:
+        raise UnknownNameError(f"mesh must be one of {mesh_names()} or an array of points; got {mesh!r}")
+    return key
+
+
 def make_mesh(mesh: str | ArrayLike, t0: float, tf: float, n_points: int | None) -> NDArray[np.float64]:
     """Node times for a mesh name or user points.
 
@@ -46,9 +115,7 @@ def make_mesh(mesh: str | ArrayLike, t0: float, tf: float, n_points: int | None)
     n_points : number of nodes for named meshes (ignored, and may be ``None``, for user points).
     """
     if isinstance(mesh, str):
-        key = _ALIASES.get(mesh.lower())
-        if key is None:
-            raise UnknownNameError(f"mesh must be one of {mesh_names()} or an array of points; got {mesh!r}")
+        key = mesh_key(mesh)
         if n_points is None or int(n_points) != n_points or n_points < 2:
             raise ValidationError(f"nt must be an integer of at least 2; got {n_points!r}")
         return _MESHES[key](t0, tf, int(n_points))
