@@ -163,7 +163,7 @@ class StageMap:
         big = 2 * N + 10
         level = np.where(kind == _P, big, 2 * node + (kind == _UM))
         self.layout, self.n = lay, n
-        self._kind, self._comp, self._level, self._big = kind, comp, level, big
+        self._level = level
 
         # equality rows: defects and boundary rows --------------------------------------------------
         rows, cols = _entries(qp.Aeq)
@@ -208,7 +208,7 @@ class StageMap:
         d_sel = np.flatnonzero(in_def)
         r_loc = rows[d_sel] - d0  # = k nx + i for row i of defect k
         row_level = 2 * (np.arange(N * nx) // nx)  # per row (small), not per entry
-        pos, nxt, ok = self._positions(d_sel, cols[d_sel], row_level[r_loc])
+        pos, nxt, ok = self._positions(cols[d_sel], row_level[r_loc])
         if not np.all(ok):
             bad = d_sel[np.argmin(ok)]
             raise UnsupportedStructure(f"defect row {rows[bad]} involves z[{cols[bad]}], which is not a variable of "
@@ -238,8 +238,8 @@ class StageMap:
         interval = interval_of_level[np.minimum(lev_r, lev_c)]
         del lev_r, lev_c
         base = 2 * interval
-        pr, nr, okr = self._positions(np.arange(hr.size), hr, base)
-        pc, nc, okc = self._positions(np.arange(hc.size), hc, base)
+        pr, nr, okr = self._positions(hr, base)
+        pc, nc, okc = self._positions(hc, base)
         ok = okr & okc
         self.h_bad = np.flatnonzero(~ok)
         self._h_bad_pairs = (hr[self.h_bad[:1]], hc[self.h_bad[:1]])
@@ -253,7 +253,7 @@ class StageMap:
         # linear term f: every variable in its own stage, against the constant 1
         fi = np.arange(n)
         f_interval = np.where(level == big, N, level // 2)
-        pf, _, _ = self._positions(fi, fi, 2 * f_interval)
+        pf, _, _ = self._positions(fi, 2 * f_interval)
         self.f_flat = (f_interval * dims.nw + pf) * dims.nw + dims.one
         self.f_flatT = (f_interval * dims.nw + dims.one) * dims.nw + pf
         self.diag_flat = (f_interval * dims.nw + pf) * dims.nw + pf
@@ -275,7 +275,7 @@ class StageMap:
         self._buffers: tuple[NDArray, NDArray, NDArray] | None = None
         self._unused = np.zeros(0, np.int64)
 
-    def _positions(self, sel: NDArray, cols: NDArray, base: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+    def _positions(self, cols: NDArray, base: NDArray) -> tuple[NDArray, NDArray, NDArray]:
         """Position in ``w`` of each variable relative to interval level ``base`` (``2k``), whether it is
         ``x_{k+1}`` (which is not in ``w``) and whether it belongs to the interval at all."""
         rel = np.clip(self._level[cols] - base, -1, 3) + 1
