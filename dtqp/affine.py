@@ -5,7 +5,9 @@ A :class:`StackedAffine` describes ``n_samples`` vectors of length ``dim``,
 .. math::  v_s = \sum_b C_{b,s}\, z[I_{b,s}] + o_s ,\qquad s = 0, \dots, n_s - 1,
 
 with coefficient blocks ``C_b`` of shape ``(n_s, dim, n_b)`` (``None`` means the identity) acting on index
-blocks ``I_b`` of shape ``(n_s, n_b)``. Defects (one sample per interval), variables at quadrature points,
+blocks ``I_b`` of shape ``(n_s, n_b)``, plus optional scattered entries ``(s, i, column, value)`` for maps whose
+coefficients are sparse within a block (a pseudospectral differentiation matrix couples component ``i`` of
+every node with component ``i`` only). Defects (one sample per interval), variables at quadrature points,
 path and boundary constraints are all such maps, so one vectorized COO assembly serves all of them: there is
 no loop over mesh points anywhere in transcription.
 
@@ -31,6 +33,12 @@ class StackedAffine:
     coefs: list[NDArray | None] = field(default_factory=list)
     indices: list[NDArray[np.intp]] = field(default_factory=list)
     offset: NDArray | None = None
+    entries: list[tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp], NDArray]] = field(default_factory=list)
+
+    def add_entries(self, sample: NDArray[np.intp], component: NDArray[np.intp], column: NDArray[np.intp],
+                    value: NDArray) -> None:
+        """Add ``value · z[column]`` to component ``component`` of sample ``sample`` (equal-length 1-D arrays)."""
+        self.entries.append((sample.ravel(), component.ravel(), column.ravel(), np.asarray(value).ravel()))
 
     def add_block(self, coef: NDArray | None, index: NDArray[np.intp]) -> None:
         """Add ``coef @ z[index]`` (``coef`` ``(n_s, dim, n_b)`` or ``None`` for the identity)."""
@@ -43,6 +51,8 @@ class StackedAffine:
         """Add ``coef[s] @ other_s`` (``coef`` ``(n_s, dim, other.dim)``): a linear function of another map."""
         for c, index in zip(other.coefs, other.indices):
             self.add_block(coef if c is None else np.einsum("sij,sjk->sik", coef, c), index)
+        if other.entries:
+            raise NotImplementedError("compose_add takes block maps only (no scattered entries)")
         if other.offset is not None:
             self.offset = self.offset_or_zero() + np.einsum("sij,sj->si", coef, other.offset)
 
@@ -65,6 +75,10 @@ class StackedAffine:
                 rows.append(r.ravel())
                 cols.append(c.ravel())
                 vals.append(np.broadcast_to(coef, (ns, dim, nb)).ravel())
+        for s_, i, col, v in self.entries:
+            rows.append(s_ * dim + i)
+            cols.append(col)
+            vals.append(v)
         if not rows:
             return np.zeros(0, np.intp), np.zeros(0, np.intp), np.zeros(0)
         return np.concatenate(rows), np.concatenate(cols), np.concatenate(vals)
@@ -74,9 +88,15 @@ class StackedAffine:
 
         Every row holds the same entries (one per identity block, ``n_b`` per coefficient block), so
         ``indptr`` is regular and the data are the concatenated blocks. Only valid when no two blocks of a
-        sample refer to the same variable (true for defects: ``x_k, x_{k+1}, u_k, ...`` are distinct).
+        sample refer to the same variable (true for defects: ``x_k, x_{k+1}, u_k, ...`` are distinct). A map
+        with scattered entries goes through COO (duplicates summed).
         """
         ns, dim = self.n_samples, self.dim
+        if self.entries:
+            rows, cols, vals = self.coo()
+            m = sp.coo_matrix((vals, (rows, cols)), shape=(ns * dim, n_cols)).tocsr()
+            m.sum_duplicates()
+            return m
         vals, cols = [], []
         for coef, index in zip(self.coefs, self.indices):
             if coef is None:
@@ -98,6 +118,8 @@ class StackedAffine:
         out = self.offset_or_zero().astype(np.result_type(z, self.offset_or_zero()), copy=True)
         for coef, index in zip(self.coefs, self.indices):
             out += z[index] if coef is None else np.einsum("sij,sj->si", coef, z[index])
+        for s_, i, col, v in self.entries:
+            np.add.at(out, (s_, i), v * z[col])
         return out
 
 
@@ -116,6 +138,8 @@ def quadratic_coo(left: StackedAffine, right: StackedAffine, weight: NDArray, sy
     ``(h_rows, h_cols, h_vals, g_index, g_vals, constant)``: Hessian COO pieces of ``H`` (``½ zᵀ H z``
     convention, i.e. ``H = K + Kᵀ``), gradient pieces and the constant.
     """
+    if left.entries or right.entries:
+        raise NotImplementedError("quadratic_coo takes block maps only (no scattered entries)")
     hr, hc, hv, gi, gv = [], [], [], [], []
     ol, orr = left.offset_or_zero(), right.offset_or_zero()
     wsym = weight + np.swapaxes(weight, 1, 2) if symmetric else None

@@ -16,7 +16,9 @@ Convexity is checked structurally first: the Hessian is a positively weighted su
 ``ℓᵀ M r`` over the stage vector ``(u, x, p)`` (and one Mayer block over ``(x0, xf, u0, uf, p)``), so if every
 symmetrized block is PSD (one batched ``eigvalsh``), ``H`` is PSD. Otherwise the reduced Hessian ``Zᵀ H Z`` on
 the null space of the equality constraints is formed — states eliminated through the defect equations by one
-sparse LU, then the remaining equalities by a dense SVD — and its least eigenvalue is tested.
+sparse LU, then the remaining equalities by a dense SVD — and its least eigenvalue is tested. The defect
+method names the states and the defect rows that determine them (``x_1 … x_N`` by all rows for one-step
+methods, by the rows of nodes ``1 … N`` for ``PS``); the other rows join the dense step.
 """
 from __future__ import annotations
 
@@ -139,8 +141,8 @@ def check_convexity(tr: Transcription, tol: float = 1e-10) -> Convexity:
 
 def _reduced_hessian_check(tr: Transcription, tol: float, stage_min: float) -> Convexity:
     qp, lay = tr.qp, tr.layout
-    defect_rows = qp.eq_groups["defects"]
-    states = lay.x[1:].ravel()
+    states, local_rows = tr.method.determined_states(lay)
+    defect_rows = np.arange(qp.Aeq.shape[0])[qp.eq_groups["defects"]][local_rows]
     free = np.setdiff1d(np.arange(qp.n), states)
     if free.size > MAX_REDUCED_DIMENSION:
         return Convexity(None, "reduced Hessian too large to form", stage_min,
@@ -157,7 +159,7 @@ def _reduced_hessian_check(tr: Transcription, tol: float, stage_min: float) -> C
     Z = np.zeros((qp.n, free.size))
     Z[free, np.arange(free.size)] = 1.0
     Z[states] = Zs
-    other = np.setdiff1d(np.arange(qp.Aeq.shape[0]), np.arange(qp.Aeq.shape[0])[defect_rows])
+    other = np.setdiff1d(np.arange(qp.Aeq.shape[0]), defect_rows)
     if other.size:
         E = qp.Aeq[other] @ Z
         N = scipy.linalg.null_space(np.asarray(E))

@@ -14,20 +14,39 @@ Every method produces, for each mesh interval ``k`` (``h = t_{k+1} - t_k``), a l
   - Γ^p_k p - c_k`` with ``Φ_k = e^{A h}``, ``Γ_k = ∫_0^h e^{A (h - s)} B(t_k + s) ds`` (likewise ``G, d``).
   Requires a constant ``A``; constant ``B, G, d`` are integrated exactly by one augmented matrix exponential,
   time-varying ones by 16-point Gauss–Legendre quadrature on every interval (error ~ h^32 · B^(32)).
+* ``FO`` first-order hold, exact for ``u`` linear and ``p`` constant on each interval: ``ζ = x_{k+1} - Φ_k x_k
+  - Γ^0_k u_k - Γ^1_k u_{k+1} - Γ^p_k p - c_k`` with ``Γ^1_k = ∫_0^h e^{A (h - s)} B(t_k + s) (s/h) ds`` and
+  ``Γ^0_k = ∫_0^h e^{A (h - s)} B(t_k + s) (1 - s/h) ds``; constant ``A, B, G, d`` by one augmented matrix
+  exponential (``x' = A x + B w + G p + d``, ``w' = v``), time-varying ``B, G, d`` by Gauss–Legendre as ZO.
+* ``PS`` pseudospectral (global): ``D X - (tf - t0)/2 · F(X, U, p) = 0`` at all nodes, see
+  :class:`Pseudospectral`; it builds its own map of ``z`` (:meth:`DefectMethod.affine`).
 
-Methods are objects registered by name; new ones (pseudospectral, multi-interval) add entries, not branches.
+Methods are objects registered by name; new ones add entries, not branches. One-step methods give
+:meth:`DefectMethod.defects` over the interval blocks; a global method overrides :meth:`DefectMethod.affine`,
+sets ``one_step = False`` (stage-wise backends then decline it) and names the states its defect rows
+determine (:meth:`DefectMethod.determined_states`, for the convexity check).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
-from .affine import LinearCombination
+from .affine import LinearCombination, StackedAffine
 from .errors import UnknownNameError, ValidationError
+from .layout import Layout
+from .mesh import differentiation_matrix
 from .problem import LQProblem
+
+
+def interval_blocks(layout: Layout) -> dict[str, NDArray[np.intp]]:
+    """Index arrays ``(n_points - 1, ·)`` of the blocks a one-step defect of interval ``k`` may involve."""
+    ns = layout.n_points - 1
+    return {"xk": layout.x[:-1], "xk1": layout.x[1:], "uk": layout.u[:-1], "uk1": layout.u[1:], "um": layout.um,
+            "p": np.broadcast_to(layout.p, (ns, layout.p.size))}
 
 
 @dataclass
@@ -89,12 +108,34 @@ class DefectMethod:
     aliases: tuple[str, ...] = ()
     order: int = 0
     midpoint_controls: bool = False
+    one_step: bool = True
+    default_mesh: str = "equidistant"
 
     def check(self, problem: LQProblem) -> None:
         """Raise if the method cannot transcribe the problem."""
 
     def defects(self, disc: Discretization) -> LinearCombination:
+        """One-step methods: the defect of every interval over its blocks (see the module docstring)."""
         raise NotImplementedError
+
+    def affine(self, disc: Discretization, layout: Layout) -> StackedAffine:
+        """The defect rows as a map of ``z``: the interval blocks of :meth:`defects` bound to the layout.
+
+        Global methods (pseudospectral) override this and build their own map.
+        """
+        return self.defects(disc).to_affine(interval_blocks(layout))
+
+    def determined_states(self, layout: Layout) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+        """State entries of ``z`` and defect rows (positions within the defect group) such that those rows
+        determine those states given the other variables (a square, generically nonsingular block).
+
+        One-step methods: ``x_1 … x_N`` by all defect rows.
+        """
+        return layout.x[1:].ravel(), np.arange((layout.n_points - 1) * layout.x.shape[1])
+
+    def default_quadrature(self, mesh: str) -> str | None:
+        """The quadrature paired with this method on a mesh (registered name), or ``None`` for the default."""
+        return None
 
     def midpoint_state(self, disc: Discretization) -> LinearCombination:
         """The state at interval midpoints, as used by midpoint quadratures (cubic Hermite by default)."""
@@ -142,11 +183,13 @@ class RungeKutta4(DefectMethod):
 class ZeroOrderHold(DefectMethod):
     name, aliases, order = "zero-order-hold", ("ZO", "ZOH"), 0  # exact for piecewise-constant inputs
     n_gauss = 16
+    #: the control on ``[t_k, t_k + h]`` as ``Σ_b u_b φ_b(s / h)``: ZO holds ``u_k``; FO interpolates linearly
+    holds: tuple[tuple[str, object], ...] = (("uk", lambda s: np.ones_like(s)),)
 
     def check(self, problem: LQProblem) -> None:
         if not problem.A.is_constant:
-            raise ValidationError("A must be constant for the zero-order-hold (ZO) method; got a time-varying "
-                                  "A (use TR, HS or RK4 instead)")
+            raise ValidationError(f"A must be constant for the {self.name} ({self.aliases[0]}) method; got a "
+                                  "time-varying A (use TR, HS or RK4 instead)")
 
     def defects(self, disc: Discretization) -> LinearCombination:
         prob = disc.problem
@@ -157,24 +200,30 @@ class ZeroOrderHold(DefectMethod):
         # distinct interval lengths (an equidistant mesh has one): matrix exponentials are computed once each
         h_unique, inverse = np.unique(np.round(h, 14), return_inverse=True)
         h_unique = np.array([h[inverse == i][0] for i in range(h_unique.size)])
-        inputs = [("uk", prob.B), ("p", prob.G), ("d", prob.d)]
-        if all(m.is_constant for _, m in inputs):
-            widths = [nu, n_p, 1]
+        inputs = [("p", prob.G), ("d", prob.d)]
+        first_order = len(self.holds) > 1
+        if all(m.is_constant for m in (prob.B, prob.G, prob.d)):
+            # one augmented exponential: x' = A x + B w + G p + d with w' = v (FO: w(s) = u_k + s v)
+            widths = [nu, n_p, 1] + ([nu] if first_order else [])
             n_aug = nx + sum(widths)
             M = np.zeros((h_unique.size, n_aug, n_aug), dtype=np.result_type(A, prob.B.value, prob.G.value,
                                                                               prob.d.value))
             M[:, :nx, :nx] = A
             col = nx
-            for (_, mat), w in zip(inputs, widths):
+            for mat, w in zip((prob.B, prob.G, prob.d), widths):
                 M[:, :nx, col:col + w] = mat.value
                 col += w
+            if first_order:
+                M[:, nx:nx + nu, col:col + nu] = np.eye(nu)
             E = scipy.linalg.expm(M * h_unique[:, None, None])[inverse]
             Phi = E[:, :nx, :nx]
-            gam = {}
-            col = nx
-            for (key, _), w in zip(inputs, widths):
-                gam[key] = E[:, :nx, col:col + w]
-                col += w
+            blocks = np.split(E[:, :nx, nx:], np.cumsum(widths)[:-1], axis=2)
+            gam = {"p": blocks[1], "d": blocks[2]}
+            if first_order:  # ∫ e^{A(h-s)} B (s/h) ds for u_{k+1}, the rest of ∫ e^{A(h-s)} B ds for u_k
+                gam["uk1"] = blocks[3] / h[:, None, None]
+                gam["uk"] = blocks[0] - gam["uk1"]
+            else:
+                gam["uk"] = blocks[0]
         else:
             nodes, weights = np.polynomial.legendre.leggauss(self.n_gauss)
             s = 0.5 * (nodes + 1.0)  # on [0, 1]
@@ -183,13 +232,60 @@ class ZeroOrderHold(DefectMethod):
             Ej = scipy.linalg.expm(A * (h_unique[:, None] * (1.0 - s))[:, :, None, None])[inverse]
             times = (disc.t[:-1, None] + h[:, None] * s).ravel()
             gam = {}
-            for key, mat in inputs:
+            for key, mat, phi in [(k, prob.B, f) for k, f in self.holds] + [(k, m, None) for k, m in inputs]:
                 vals = mat(times).reshape(ns, self.n_gauss, nx, mat.shape[1])
-                gam[key] = 0.5 * h[:, None, None] * np.einsum("j,sjab,sjbc->sac", weights, Ej, vals)
+                wj = weights if phi is None else weights * phi(s)
+                gam[key] = 0.5 * h[:, None, None] * np.einsum("j,sjab,sjbc->sac", wj, Ej, vals)
         d_term = gam.pop("d")[:, :, 0]
-        terms = {"xk1": np.broadcast_to(np.eye(nx), (ns, nx, nx)), "xk": -Phi, "uk": -gam["uk"],
-                 "p": -gam["p"]}
+        terms = {"xk1": np.broadcast_to(np.eye(nx), (ns, nx, nx)), "xk": -Phi}
+        terms.update({key: -value for key, value in gam.items()})
         return LinearCombination(terms, -d_term)
+
+
+class FirstOrderHold(ZeroOrderHold):
+    name, aliases, order = "first-order-hold", ("FO", "FOH"), 0  # exact for piecewise-linear inputs
+    holds = (("uk", lambda s: 1.0 - s), ("uk1", lambda s: s))
+
+
+class Pseudospectral(DefectMethod):
+    r"""Global collocation ``D X - (tf - t0)/2 · F(X, U, p) = 0`` at every node (``n_points · n_states`` rows).
+
+    ``D`` is the barycentric differentiation matrix of the mesh nodes mapped to ``τ ∈ [-1, 1]``
+    (:func:`dtqp.mesh.differentiation_matrix`), so the state is the interpolating polynomial of degree
+    ``n_points - 1``; on the LGL mesh with Gauss–Lobatto quadrature (or CGL with Clenshaw–Curtis) the
+    objective converges spectrally on smooth problems. ``D`` is dense: the defects of component ``i`` couple
+    component ``i`` of every node (scattered entries, no stored zeros).
+    """
+
+    name, aliases, order, one_step, default_mesh = "pseudospectral", ("PS",), 0, False, "legendre-gauss-lobatto"
+    #: the quadrature DTQP pairs with PS on each mesh (others must be named)
+    mesh_quadrature: ClassVar[dict[str, str]] = {"legendre-gauss-lobatto": "gauss-lobatto",
+                                                 "chebyshev-gauss-lobatto": "clenshaw-curtis"}
+
+    def default_quadrature(self, mesh: str) -> str | None:
+        return self.mesh_quadrature.get(mesh)
+
+    def determined_states(self, layout: Layout) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+        """``x_1 … x_N`` by the rows of nodes ``1 … N``: ``D[1:, 1:]`` is nonsingular (a polynomial of degree
+        ``N`` with ``p(τ_0) = 0`` and ``p'(τ_i) = 0`` at ``N`` nodes vanishes), while the full ``D`` is not."""
+        nx = layout.x.shape[1]
+        return layout.x[1:].ravel(), np.arange(nx, layout.n_points * nx)
+
+    def defects(self, disc: Discretization) -> LinearCombination:
+        raise NotImplementedError("pseudospectral defects are global; use Pseudospectral.affine")
+
+    def affine(self, disc: Discretization, layout: Layout) -> StackedAffine:
+        t = disc.t
+        nt, nx = layout.x.shape
+        tau = 2.0 * (t - t[0]) / (t[-1] - t[0]) - 1.0
+        c = 0.5 * (t[-1] - t[0])
+        A, B, G, d = (disc.at(n) for n in "ABGd")
+        f = LinearCombination({"x": -c * A, "u": -c * B, "p": -c * G}, -c * d[:, :, 0])
+        aff = f.to_affine({"x": layout.x, "u": layout.u, "p": np.broadcast_to(layout.p, (nt, layout.p.size))})
+        D = differentiation_matrix(tau)
+        s_, j, i = np.meshgrid(np.arange(nt), np.arange(nt), np.arange(nx), indexing="ij")
+        aff.add_entries(s_, i, layout.x[j, i], np.broadcast_to(D[:, :, None], s_.shape))
+        return aff
 
 
 _METHODS: dict[str, DefectMethod] = {}
@@ -203,7 +299,8 @@ def register_defect_method(method: DefectMethod) -> None:
         _ALIASES[alias.lower()] = method.name
 
 
-for _m in (ForwardEuler(), Trapezoidal(), HermiteSimpson(), RungeKutta4(), ZeroOrderHold()):
+for _m in (ForwardEuler(), Trapezoidal(), HermiteSimpson(), RungeKutta4(), ZeroOrderHold(), FirstOrderHold(),
+           Pseudospectral()):
     register_defect_method(_m)
 
 

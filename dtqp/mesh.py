@@ -95,6 +95,34 @@ register_mesh("legendre-gauss-lobatto", _on_horizon(lgl_nodes), ("LGL",))
 register_mesh("chebyshev-gauss-lobatto", _on_horizon(cgl_nodes), ("CGL",))
 
 
+def barycentric_weights(tau: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Barycentric weights ``w_j ∝ 1 / Π_{k≠j} (τ_j - τ_k)`` of distinct nodes, normalized to ``max |w| = 1``.
+
+    Computed from sums of logarithms (no overflow or underflow of the products for thousands of nodes).
+    """
+    diff = tau[:, None] - tau[None, :]
+    np.fill_diagonal(diff, 1.0)
+    log_w = -np.sum(np.log(np.abs(diff)), axis=1)
+    sign = np.where(np.sum(diff < 0, axis=1) % 2 == 0, 1.0, -1.0)
+    return sign * np.exp(log_w - np.max(log_w))
+
+
+def differentiation_matrix(tau: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The Lagrange-interpolation differentiation matrix of distinct nodes: ``(D v)_i = p'(τ_i)`` for the
+    polynomial ``p`` of degree ``n - 1`` through ``(τ_j, v_j)``.
+
+    Barycentric form (Berrut & Trefethen, *SIAM Rev.* 46, 2004): ``D_ij = (w_j / w_i) / (τ_i - τ_j)`` for
+    ``i ≠ j`` and ``D_ii = -Σ_{j≠i} D_ij`` (exact on constants, which damps rounding errors).
+    """
+    w = barycentric_weights(tau)
+    diff = tau[:, None] - tau[None, :]
+    np.fill_diagonal(diff, 1.0)
+    D = (w[None, :] / w[:, None]) / diff
+    np.fill_diagonal(D, 0.0)
+    np.fill_diagonal(D, -np.sum(D, axis=1))
+    return D
+
+
 def mesh_key(mesh: str | ArrayLike) -> str:
     """The registered name of a mesh name or alias, ``"user"`` for user points (unknown names raise)."""
     if not isinstance(mesh, str):

@@ -75,10 +75,10 @@ def _options(options: SolverOptions | Mapping[str, Any] | None) -> SolverOptions
 
 
 def solve(problem: LQProblem | Transcription, nt: int | None = 100, defects: str | DefectMethod = "TR",
-          quadrature: str | Quadrature | None = None, mesh: str | ArrayLike = "ED", *, solver: str | None = None,
-          options: SolverOptions | Mapping[str, Any] | None = None, scaling: Scaling | bool | None = None,
-          warm_start: Solution | None = None, ordering: str = "blocked", convexity_check: bool = True,
-          verbose: int = 0) -> Solution:
+          quadrature: str | Quadrature | None = None, mesh: str | ArrayLike | None = None, *,
+          solver: str | None = None, options: SolverOptions | Mapping[str, Any] | None = None,
+          scaling: Scaling | bool | None = None, warm_start: Solution | None = None, ordering: str = "blocked",
+          convexity_check: bool = True, verbose: int = 0) -> Solution:
     """Transcribe and solve an LQDO problem.
 
     Parameters

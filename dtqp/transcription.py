@@ -26,10 +26,10 @@ from numpy.typing import ArrayLike, NDArray
 
 from .affine import StackedAffine, quadratic_coo
 from .backends import Backend, get_backend
-from .defects import DefectMethod, Discretization, defect_method
+from .defects import DefectMethod, Discretization, defect_method, interval_blocks
 from .errors import ValidationError
 from .layout import Layout
-from .mesh import make_mesh
+from .mesh import make_mesh, mesh_key
 from .problem import LQProblem
 from .qp import QPData
 from .quadrature import DEFAULT_PAIRING, Quadrature, quadrature
@@ -114,19 +114,24 @@ class Transcription:
     ----------
     problem : the LQDO problem.
     nt : number of mesh points (nodes, both ends included); ignored for user meshes.
-    defects : defect method name or alias (``"TR"`` default, ``"EF"``, ``"HS"``, ``"RK4"``, ``"ZO"``).
-    quadrature : quadrature name (default: DTQP's pairing, ``TR→CTR``, ``HS→CQHS``, ``EF→CEF``, ...).
-    mesh : ``"ED"`` (equidistant) or an array of user points from ``t0`` to ``tf``.
+    defects : defect method name or alias (``"TR"`` default, ``"EF"``, ``"HS"``, ``"RK4"``, ``"ZO"``, ``"FO"``,
+        ``"PS"``).
+    quadrature : quadrature name (default: DTQP's pairing, ``TR→CTR``, ``HS→CQHS``, ``EF→CEF``, ``PS→G`` on
+        LGL and ``PS→CC`` on CGL, ...).
+    mesh : ``"ED"`` (equidistant), ``"LGL"``, ``"CGL"`` or an array of user points from ``t0`` to ``tf``;
+        default (``None``): the method's (``LGL`` for ``PS``, ``ED`` otherwise).
     ordering : ``"blocked"`` (DTQP) or ``"interleaved"`` variable ordering.
     """
 
     def __init__(self, problem: LQProblem, nt: int | None = 100, defects: str | DefectMethod = "TR",
-                 quadrature: str | Quadrature | None = None, mesh: str | ArrayLike = "ED",
+                 quadrature: str | Quadrature | None = None, mesh: str | ArrayLike | None = None,
                  ordering: str = "blocked") -> None:
         if not isinstance(problem, LQProblem):
             raise ValidationError(f"problem must be an LQProblem; got {type(problem).__name__}")
         self.method = defect_method(defects)
-        self.quadrature = _resolve_quadrature(quadrature, self.method)
+        if mesh is None:
+            mesh = self.method.default_mesh
+        self.quadrature = _resolve_quadrature(quadrature, self.method, mesh)
         self.method.check(problem)
         if self.method.midpoint_controls and self.quadrature.weights(np.array([0.0, 1.0]))[1] is None:
             raise ValidationError(
@@ -194,10 +199,7 @@ class Transcription:
 
     # -- assembly --------------------------------------------------------------------------------------
     def _interval_index(self) -> dict[str, NDArray[np.intp]]:
-        lay = self.layout
-        ns = self.t.size - 1
-        return {"xk": lay.x[:-1], "xk1": lay.x[1:], "uk": lay.u[:-1], "uk1": lay.u[1:], "um": lay.um,
-                "p": np.broadcast_to(lay.p, (ns, lay.p.size))}
+        return interval_blocks(self.layout)
 
     def _node_maps(self) -> dict[str, StackedAffine]:
         lay, nt = self.layout, self.t.size
@@ -268,7 +270,7 @@ class Transcription:
         fixed = np.flatnonzero((lb == ub) & np.isfinite(lb))
         # equality rows: defects, fixed variables, linear equalities --------------------------------
         eq, eq_rhs, eq_groups = _Coo.empty(), [], {}
-        defects = self.method.defects(disc).to_affine(self._interval_index())
+        defects = self.method.affine(disc, lay)
         defect_rows = defects.csr(n)  # regular rows, assembled directly (the bulk of A_eq)
         eq.n_rows = defect_rows.shape[0]  # the other equality rows follow the defects
         eq_groups["defects"] = slice(0, eq.n_rows)
@@ -295,8 +297,9 @@ class Transcription:
         beq = np.concatenate(eq_rhs) if eq_rhs else np.zeros(0)
         bineq = np.concatenate(ineq_rhs) if ineq_rhs else np.zeros(0)
         c0_value = complex(c0) if np.iscomplexobj(c0) else float(c0)
+        structure = StageStructure(lay, self.method.name) if self.method.one_step else None
         return QPData(H, f, c0_value, Aeq, beq, Aineq, bineq, lb, ub, eq_groups, ineq_groups, infeasible,
-                      StageStructure(lay, self.method.name))
+                      structure)
 
     def _constraint_maps(self, con: Any, t: NDArray[np.float64], disc: Discretization
                          ) -> list[tuple[StackedAffine, NDArray]]:
@@ -329,14 +332,15 @@ class Transcription:
         return out
 
 
-def _resolve_quadrature(name: str | Quadrature | None, method: DefectMethod) -> Quadrature:
+def _resolve_quadrature(name: str | Quadrature | None, method: DefectMethod, mesh: str | ArrayLike) -> Quadrature:
     if name is None:
-        return quadrature(DEFAULT_PAIRING.get(method.name, "composite-trapezoid"))
+        return quadrature(method.default_quadrature(mesh_key(mesh))
+                          or DEFAULT_PAIRING.get(method.name, "composite-trapezoid"))
     return quadrature(name)
 
 
 def transcribe(problem: LQProblem, nt: int | None = 100, defects: str | DefectMethod = "TR",
-               quadrature: str | Quadrature | None = None, mesh: str | ArrayLike = "ED",
+               quadrature: str | Quadrature | None = None, mesh: str | ArrayLike | None = None,
                ordering: str = "blocked") -> Transcription:
     """Transcribe ``problem`` into a sparse QP (see :class:`Transcription` for the arguments)."""
     return Transcription(problem, nt, defects, quadrature, mesh, ordering)

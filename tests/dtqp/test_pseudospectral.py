@@ -1,0 +1,96 @@
+"""Pseudospectral (PS) defects: differentiation matrices, assembly, spectral convergence on the peer cases."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import dtqp
+from dtqp.mesh import cgl_nodes, differentiation_matrix, lgl_nodes
+
+SMOOTH_CASES = ["lqr-scalar", "hager-1", "jaddu-shimemura-0", "anderson-moore-64"]
+
+
+def _perturbed_equidistant(n):
+    return np.sort(np.r_[-1, 1, np.linspace(-0.9, 0.9, n - 2) + 0.01 * np.sin(np.arange(n - 2))])
+
+
+@pytest.mark.parametrize("nodes", [lgl_nodes, cgl_nodes, _perturbed_equidistant])
+@pytest.mark.parametrize("n", [2, 5, 16, 40])
+def test_differentiation_matrix_exact_on_polynomials(nodes, n):
+    tau = nodes(n)
+    D = differentiation_matrix(tau)
+    tol = 8 * n * np.finfo(float).eps * np.max(np.abs(D))  # rounding of n products of size max|D|
+    for k in range(n):
+        p = np.polynomial.Chebyshev.basis(k)  # well-conditioned basis of degree k < n (|p| ≤ 1 on [-1, 1])
+        np.testing.assert_allclose(D @ p(tau), p.deriv()(tau), atol=tol)
+    np.testing.assert_allclose(D @ np.ones(n), 0, atol=tol)
+
+
+def test_ps_defects_match_a_dense_reference(rng):
+    nx, nu, n_p, nt = 2, 1, 1, 9
+    A0, B0, G0 = rng.normal(size=(nx, nx)), rng.normal(size=(nx, nu)), rng.normal(size=(nx, n_p))
+    prob = dtqp.LQProblem(1.0, 3.0, A=lambda t: A0 * np.cos(t)[:, None, None], B=B0, G=G0,
+                          d=lambda t: np.sin(t)[:, None, None] * np.ones((nx, 1)),
+                          lagrange=[("u", "u", np.eye(nu)), ("x", "x", np.eye(nx))], n_params=n_p)
+    tr = dtqp.transcribe(prob, nt=nt, defects="PS")
+    assert tr.quadrature.name == "gauss-lobatto" and tr.qp.structure is None
+    z = rng.normal(size=tr.qp.n)
+    U, X, P, _ = tr.layout.unpack(z)
+    tau = 2 * (tr.t - 1.0) / 2.0 - 1.0
+    D = differentiation_matrix(tau)
+    F = np.einsum("sij,sj->si", prob.A(tr.t), X) + U @ B0.T + G0 @ P + prob.d(tr.t)[:, :, 0]
+    expected = (D @ X - 1.0 * F).ravel()
+    np.testing.assert_allclose((tr.qp.Aeq @ z - tr.qp.beq)[tr.qp.eq_groups["defects"]], expected, atol=1e-12)
+    assert tr.qp.Aeq[tr.qp.eq_groups["defects"]].nnz == nt * nt * nx + nt * nx * (nx - 1) + nt * nx * (nu + n_p)
+
+
+def _errors(problem, nts, mesh):
+    ref = problem.metadata["reference"]["objective"]
+    out = []
+    for n in nts:
+        sol = dtqp.solve(problem, nt=n, defects="PS", mesh=mesh)
+        assert sol.certificate.certified
+        out.append(abs(sol.objective - ref) / abs(ref))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("case, nts, slope", [("jaddu-shimemura-0", [5, 8, 11, 14, 17], -0.8),
+                                              ("anderson-moore-64", [5, 8, 11, 14], -0.8)])
+def test_spectral_convergence_lgl(peer_case_dir, case, nts, slope):
+    """log10(error) falls linearly in nt (spectral): fitted slope per node on the semi-log scale."""
+    err = _errors(dtqp.load_problem(peer_case_dir / f"{case}.json"), nts, "LGL")
+    fitted = np.polyfit(nts, np.log10(err), 1)[0]
+    assert fitted < slope
+    assert err[-1] < 1e-10
+
+
+@pytest.mark.parametrize("case", SMOOTH_CASES)
+def test_ps_reaches_the_reference_with_few_points(peer_case_dir, case):
+    problem = dtqp.load_problem(peer_case_dir / f"{case}.json")
+    assert _errors(problem, [20], "LGL")[0] < 1e-10
+    assert _errors(problem, [30], "CGL")[0] < 1e-6  # Clenshaw–Curtis: slower, still geometric
+
+
+def test_ps_certifies_a_cross_term_on_the_feasible_subspace():
+    """∫ u·x + u² with x' = u: indefinite stage blocks, convex on the defect null space (all nodes determined)."""
+    prob = dtqp.LQProblem(0, 1, A=[[0.0]], B=[[1.0]], lagrange=[("x", "u", [[1.0]]), ("u", "u", [[1.0]])],
+                          bounds=[("x0", [1.0], [1.0])])
+    sol = dtqp.solve(prob, nt=8, defects="PS")
+    assert sol.certificate.convexity.method.startswith("reduced Hessian")
+    assert sol.certificate.certified
+    assert sol.objective == pytest.approx(-1 / 6, abs=1e-12)
+
+
+def test_stage_backend_declines_ps(peer_case_dir):
+    problem = dtqp.load_problem(peer_case_dir / "lqr-scalar.json")
+    tr = dtqp.transcribe(problem, nt=12, defects="PS", mesh="CGL")
+    assert tr.quadrature.name == "clenshaw-curtis"
+    assert dtqp.default_solver(tr) != "riccati"
+    sol = dtqp.solve(tr, solver="riccati")
+    assert "riccati cannot take this QP" in sol.message and sol.certificate.certified
+
+
+def test_ps_quadrature_must_match_the_mesh(peer_case_dir):
+    problem = dtqp.load_problem(peer_case_dir / "lqr-scalar.json")
+    with pytest.raises(dtqp.ValidationError, match="must be used on the LGL mesh"):
+        dtqp.transcribe(problem, nt=10, defects="PS", mesh="CGL", quadrature="G")
