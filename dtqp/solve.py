@@ -199,9 +199,9 @@ def _split_multipliers(tr: Transcription, y_eq: np.ndarray, y_in: np.ndarray, mu
 
 def _failed(tr: Transcription, status: Status, message: str, backend: str, timings: dict[str, float],
             start: float, info: Any = None) -> Solution:
+    """A Solution for a solve without a usable point: NaN-filled arrays of the right shapes, no certificate."""
     timings["total"] = time.perf_counter() - start
-    nan = np.full
     lay = tr.layout
-    return Solution(status, float("nan"), tr.t.copy(), nan(lay.x.shape, np.nan), nan(lay.u.shape, np.nan),
-                    nan(lay.p.shape, np.nan), nan(lay.um.shape, np.nan), None, None, timings, backend, message,
-                    _method(tr), nan(lay.n, np.nan), info)
+    U, X, P, Um = lay.unpack(np.full(lay.n, np.nan))
+    return Solution(status, float("nan"), tr.t.copy(), X, U, P, Um, None, None, timings, backend, message,
+                    _method(tr), np.full(lay.n, np.nan), info)
