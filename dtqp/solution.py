@@ -132,6 +132,8 @@ class Solution:
                          "mult_y_ineq": m.y_ineq})
             data["mult_groups"] = {"equality": {k: np.asarray(v).tolist() for k, v in m.equality.items()},
                                    "inequality": {k: np.asarray(v).tolist() for k, v in m.inequality.items()}}
+        # JSON keeps nested lists only: record the shapes so that empty blocks, e.g. (n_points, 0), come back
+        data["shapes"] = {k: list(v.shape) for k, v in data.items() if isinstance(v, np.ndarray)}
         if self.certificate is not None:
             c = self.certificate
             data["certificate"] = {"primal_residual": c.primal_residual, "dual_residual": c.dual_residual,
@@ -143,12 +145,15 @@ class Solution:
 
     @classmethod
     def _from_dict(cls, data: dict[str, Any]) -> Solution:
-        arr = (lambda key, ndim: np.asarray(data[key], dtype=float).reshape(
-            (-1,) if ndim == 1 else np.shape(data[key]) if np.ndim(data[key]) == 2 else (0, 0)))
+        shapes = data.get("shapes", {})
+
+        def arr(key: str) -> np.ndarray:
+            value = np.asarray(data[key], dtype=float)
+            return value.reshape(shapes[key]) if key in shapes else value
         mult = None
         if "mult_defects" in data:
             groups = data["mult_groups"]
-            mult = Multipliers(np.atleast_2d(np.asarray(data["mult_defects"], dtype=float)),
+            mult = Multipliers(arr("mult_defects"),
                                {k: np.asarray(v) for k, v in groups["equality"].items()},
                                {k: np.asarray(v) for k, v in groups["inequality"].items()},
                                np.asarray(data["mult_bounds"], dtype=float),
@@ -158,9 +163,9 @@ class Solution:
             c = data["certificate"]
             cert = Certificate(c["primal_residual"], c["dual_residual"], c["gap"], c["tolerance"],
                                Convexity(**c["convexity"]), c["certified"])
-        return cls(Status(data["status"]), float(data["objective"]), arr("t", 1), arr("X", 2), arr("U", 2),
-                   arr("P", 1), arr("Um", 2), mult, cert, dict(data["timings"]), data["backend"],
-                   data.get("message", ""), dict(data.get("method", {})), arr("z", 1))
+        return cls(Status(data["status"]), float(data["objective"]), arr("t"), arr("X"), arr("U"), arr("P"),
+                   arr("Um"), mult, cert, dict(data["timings"]), data["backend"], data.get("message", ""),
+                   dict(data.get("method", {})), arr("z"))
 
 
 def _jsonable(value: Any) -> Any:

@@ -82,6 +82,7 @@ def test_solution_save_load_round_trip(tmp_path):
         assert back.status is sol.status and back.objective == sol.objective
         np.testing.assert_array_equal(back.X, sol.X)
         np.testing.assert_array_equal(back.multipliers.defects, sol.multipliers.defects)
+        assert back.U.shape == sol.U.shape and back.P.shape == sol.P.shape and back.Um.shape == sol.Um.shape
         assert back.certificate.certified == sol.certificate.certified
     assert sol.U.shape == (40, 1) and sol.Um.shape == (39, 1) and sol.P.shape == (0,)
 
