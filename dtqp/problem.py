@@ -47,6 +47,21 @@ def _variable(name: Any, allowed: Sequence[str], argument: str) -> str:
     return str(name)
 
 
+def _fields(value: Any, cls: type, keys: tuple[str, ...], argument: str) -> tuple[Any, ...]:
+    """The fields ``keys`` of a ``cls`` instance, a dict with (a subset of) those keys, or a tuple of them."""
+    if isinstance(value, cls):
+        return tuple(getattr(value, k) for k in keys)
+    if isinstance(value, Mapping):
+        unknown = set(value) - set(keys)
+        if unknown:
+            raise ValidationError(f"{argument} may have keys {', '.join(keys)}; got {sorted(unknown)}")
+        return tuple(value.get(k) for k in keys)
+    if isinstance(value, Sequence) and not isinstance(value, str) and len(value) == len(keys):
+        return tuple(value)
+    raise ValidationError(f"{argument} must be a {cls.__name__}, a ({', '.join(keys)}) tuple or a dict; "
+                          f"got {value!r}")
+
+
 @dataclass(frozen=True)
 class Term:
     """One objective term ``leftᵀ M right`` (integrated over time when it is a Lagrange term).
@@ -182,17 +197,7 @@ class LQProblem:
                 "xf": self.n_states, "u0": self.n_controls, "uf": self.n_controls, "1": 1}[var]
 
     def _term(self, term: Any, allowed: Sequence[str], argument: str, lagrange: bool) -> Term:
-        if isinstance(term, Term):
-            left, right, matrix = term.left, term.right, term.matrix
-        elif isinstance(term, Mapping):
-            unknown = set(term) - {"left", "right", "matrix"}
-            if unknown:
-                raise ValidationError(f"{argument} may have keys left, right, matrix; got {sorted(unknown)}")
-            left, right, matrix = term.get("left"), term.get("right"), term.get("matrix")
-        elif isinstance(term, Sequence) and len(term) == 3:
-            left, right, matrix = term
-        else:
-            raise ValidationError(f"{argument} must be a Term, a (left, right, matrix) tuple or a dict; got {term!r}")
+        left, right, matrix = _fields(term, Term, ("left", "right", "matrix"), argument)
         left = _variable(left, allowed, f"{argument}.left")
         right = _variable(right, allowed, f"{argument}.right")
         shape = (self.dim(left), self.dim(right))
@@ -204,17 +209,7 @@ class LQProblem:
         return Term(left, right, tm)
 
     def _bound(self, bound: Any, argument: str) -> Bound:
-        if isinstance(bound, Bound):
-            var, lb, ub = bound.var, bound.lb, bound.ub
-        elif isinstance(bound, Mapping):
-            unknown = set(bound) - {"var", "lb", "ub"}
-            if unknown:
-                raise ValidationError(f"{argument} may have keys var, lb, ub; got {sorted(unknown)}")
-            var, lb, ub = bound.get("var"), bound.get("lb"), bound.get("ub")
-        elif isinstance(bound, Sequence) and len(bound) == 3:
-            var, lb, ub = bound
-        else:
-            raise ValidationError(f"{argument} must be a Bound, a (var, lb, ub) tuple or a dict; got {bound!r}")
+        var, lb, ub = _fields(bound, Bound, ("var", "lb", "ub"), argument)
         var = _variable(var, VARIABLES[:-1], f"{argument}.var")
         n = self.dim(var)
         if n == 0:
