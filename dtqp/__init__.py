@@ -25,6 +25,7 @@ from .errors import (DTQPError, ExpressionError, NonConvexError, SolverNotInstal
                      ValidationError)
 from .io import load_problem, save, to_dict
 from .mesh import register_mesh
+from .multiphase import Linkage, MultiphaseProblem, MultiphaseTranscription, Phase
 from .problem import (Bound, LinearConstraint, LQProblem, Term, evaluate_objective, output_objective,
                       output_objective_derivative)
 from .quadrature import Quadrature, register_quadrature
@@ -40,7 +41,8 @@ from .nlp import NLProblem, solve_nlp  # noqa: E402
 
 __all__ = [
     "Bound", "Certificate", "Convexity", "DTQPError", "DefectMethod", "ExpressionError", "LQProblem",
-    "LinearConstraint", "Multipliers", "NLProblem", "NonConvexError", "ProblemDerivative", "Quadrature",
+    "LinearConstraint", "Linkage", "MultiphaseProblem", "MultiphaseTranscription", "Multipliers", "NLProblem",
+    "NonConvexError", "Phase", "ProblemDerivative", "Quadrature",
     "Scaling", "Solution", "SolverNotInstalledError", "SolverOptions", "Status", "Term", "Transcription",
     "UnknownNameError", "ValidationError", "available_backends", "codesign", "backend_names", "default_solver",
     "defect_names", "evaluate_objective", "get_backend", "load_problem", "objective_gradient",

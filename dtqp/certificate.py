@@ -132,16 +132,18 @@ def _psd_margin(blocks: NDArray) -> float:
 
 def check_convexity(tr: Transcription, tol: float = 1e-10) -> Convexity:
     """Decide whether the transcribed Hessian is PSD on the feasible subspace (see the module docstring)."""
-    S, Mb = _stage_blocks(tr, constant_only=all(t.matrix.is_constant for t in tr.problem.lagrange))
-    stage_min = min(_psd_margin(S), _psd_margin(Mb[None]))
+    stage_min = np.inf
+    for phase in getattr(tr, "phases", (tr,)):  # a multiphase transcription: the blocks of every phase
+        S, Mb = _stage_blocks(phase, constant_only=all(t.matrix.is_constant for t in phase.problem.lagrange))
+        stage_min = min(stage_min, _psd_margin(S), _psd_margin(Mb[None]))
     if stage_min >= -tol:
         return Convexity(True, "stage blocks PSD", stage_min)
     return _reduced_hessian_check(tr, tol, stage_min)
 
 
 def _reduced_hessian_check(tr: Transcription, tol: float, stage_min: float) -> Convexity:
-    qp, lay = tr.qp, tr.layout
-    states, local_rows = tr.method.determined_states(lay)
+    qp = tr.qp
+    states, local_rows = tr.determined_states()
     defect_rows = np.arange(qp.Aeq.shape[0])[qp.eq_groups["defects"]][local_rows]
     free = np.setdiff1d(np.arange(qp.n), states)
     if free.size > MAX_REDUCED_DIMENSION:

@@ -1,5 +1,8 @@
 """Problem files in the ``peer-case/v1`` JSON schema: :func:`load_problem`, :func:`to_dict`, :func:`save`.
 
+Single-phase files and multiphase ones (``phases`` + ``linkage``, read into a
+:class:`~dtqp.multiphase.MultiphaseProblem`; writing them is not supported yet).
+
 Matrices are nested row-major lists whose entries are numbers or numpy expressions in ``t`` (evaluated by
 the AST whitelist of :mod:`dtqp.timefunc`, never by ``eval`` of arbitrary code). Variables may be named
 (``"u"``, ``"xf"``, ``"1"``, ...) or given by DTQP type codes (``1`` → u, ..., ``0`` → "1"). Keys outside the
@@ -15,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from .errors import ValidationError
+from .multiphase import MultiphaseProblem
 from .problem import LQProblem
 from .timefunc import TimeMatrix
 
@@ -22,8 +26,12 @@ SCHEMA = "peer-case/v1"
 _PROBLEM_KEYS = {"t0", "tf", "dims", "dynamics", "objective", "bounds", "equality", "inequality"}
 
 
-def load_problem(source: str | Path | Mapping[str, Any]) -> LQProblem:
-    """Read a single-phase ``peer-case/v1`` problem from a JSON file path or an already parsed dict."""
+def load_problem(source: str | Path | Mapping[str, Any]) -> LQProblem | MultiphaseProblem:
+    """Read a ``peer-case/v1`` problem from a JSON file path or an already parsed dict.
+
+    Single-phase files give an :class:`~dtqp.problem.LQProblem`; files with ``phases`` (a list of single-phase
+    blocks, each with its own ``t0, tf``) and ``linkage`` give a :class:`~dtqp.multiphase.MultiphaseProblem`.
+    """
     if isinstance(source, Mapping):
         data = dict(source)
         where = "problem dict"
@@ -41,9 +49,21 @@ def load_problem(source: str | Path | Mapping[str, Any]) -> LQProblem:
     schema = str(data.get("schema", SCHEMA))
     if not schema.startswith(SCHEMA):
         raise ValidationError(f"{where}: schema must be {SCHEMA!r}; got {schema!r}")
-    if "phases" in data:
-        raise ValidationError(f"{where}: multiphase problems ('phases' + 'linkage') are not supported by "
-                              "load_problem yet; got a file with 'phases'")
+    if "phases" not in data:
+        return _load_phase(data, where, {k: v for k, v in data.items() if k not in _PROBLEM_KEYS})
+    phases = data["phases"]
+    if not isinstance(phases, list) or not all(isinstance(p, dict) for p in phases):
+        raise ValidationError(f"{where}: phases must be a list of problem objects; got {type(phases).__name__}")
+    stray = set(data) & _PROBLEM_KEYS
+    if stray:
+        raise ValidationError(f"{where}: a multiphase file keeps {sorted(stray)} inside its phases; got them at the "
+                              "top level")
+    metadata = {k: v for k, v in data.items() if k not in ("phases", "linkage")}
+    return MultiphaseProblem([_load_phase(p, f"{where}: phases[{k}]", {}) for k, p in enumerate(phases)],
+                             data.get("linkage", []), name=str(data.get("name", "")), metadata=metadata)
+
+
+def _load_phase(data: dict[str, Any], where: str, metadata: dict[str, Any]) -> LQProblem:
     for key in ("t0", "tf"):
         if key not in data:
             raise ValidationError(f"{where} must have key {key!r}")
@@ -59,7 +79,6 @@ def load_problem(source: str | Path | Mapping[str, Any]) -> LQProblem:
     unknown = set(objective) - {"lagrange", "mayer"}
     if unknown:
         raise ValidationError(f"{where}: objective may have keys lagrange, mayer; got {sorted(unknown)}")
-    metadata = {k: v for k, v in data.items() if k not in _PROBLEM_KEYS}
     return LQProblem(
         t0=data["t0"], tf=data["tf"],
         A=dynamics.get("A"), B=dynamics.get("B"), G=dynamics.get("G"), d=dynamics.get("d"),

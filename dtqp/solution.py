@@ -64,6 +64,8 @@ class Solution:
     method: dict[str, str] = field(default_factory=dict)
     z: NDArray = field(default_factory=lambda: np.zeros(0))
     info: Any = None
+    #: one Solution per phase of a multiphase problem (:mod:`dtqp.multiphase`; not saved by :meth:`save`)
+    phases: tuple[Solution, ...] = ()
 
     @property
     def success(self) -> bool:

@@ -26,6 +26,7 @@ from .backends.base import BackendResult, SolverOptions, Status, WarmStart
 from .certificate import Convexity, certify, check_convexity
 from .defects import DefectMethod
 from .errors import NonConvexError, ValidationError
+from .multiphase import MultiphaseProblem, MultiphaseTranscription
 from .problem import LQProblem
 from .quadrature import Quadrature
 from .scaling import Scaling, scale_qp
@@ -74,7 +75,8 @@ def _options(options: SolverOptions | Mapping[str, Any] | None) -> SolverOptions
     return SolverOptions(**options)
 
 
-def solve(problem: LQProblem | Transcription, nt: int | None = 100, defects: str | DefectMethod = "TR",
+def solve(problem: LQProblem | MultiphaseProblem | Transcription | MultiphaseTranscription, nt: int | None = 100,
+          defects: str | DefectMethod = "TR",
           quadrature: str | Quadrature | None = None, mesh: str | ArrayLike | None = None, *,
           solver: str | None = None, options: SolverOptions | Mapping[str, Any] | None = None,
           scaling: Scaling | bool | None = None, warm_start: Solution | None = None, ordering: str = "blocked",
@@ -85,7 +87,10 @@ def solve(problem: LQProblem | Transcription, nt: int | None = 100, defects: str
     ----------
     problem : an :class:`~dtqp.problem.LQProblem`, or a :class:`~dtqp.transcription.Transcription` to
         (re-)solve (then ``nt, defects, quadrature, mesh, ordering`` are taken from it and backend objects are
-        reused between calls: OSQP and KKT keep their factorization structure).
+        reused between calls: OSQP and KKT keep their factorization structure); or a
+        :class:`~dtqp.multiphase.MultiphaseProblem` / :class:`~dtqp.multiphase.MultiphaseTranscription`
+        (``nt, defects, quadrature, mesh`` are the defaults of phases that set none; the solution holds the
+        concatenated view and ``phases``).
     nt, defects, quadrature, mesh, ordering : see :class:`~dtqp.transcription.Transcription`.
     solver : backend name (``dtqp.backends.backend_names()``); default from :func:`default_solver`.
     options : :class:`~dtqp.backends.base.SolverOptions` or a dict of its fields.
@@ -101,8 +106,12 @@ def solve(problem: LQProblem | Transcription, nt: int | None = 100, defects: str
         global optimum. Infeasible, unbounded or failed solves are statuses, not exceptions.
     """
     start = time.perf_counter()
-    tr = problem if isinstance(problem, Transcription) else Transcription(problem, nt, defects, quadrature, mesh,
-                                                                         ordering)
+    if isinstance(problem, (Transcription, MultiphaseTranscription)):
+        tr = problem
+    elif isinstance(problem, MultiphaseProblem):  # phases stacked into one QP (dtqp.multiphase)
+        tr = MultiphaseTranscription(problem, nt, defects, quadrature, mesh, ordering)
+    else:
+        tr = Transcription(problem, nt, defects, quadrature, mesh, ordering)
     opts = _options(options)
     if verbose >= 3 and not opts.verbose:
         opts = SolverOptions(opts.tol, opts.max_iter, opts.time_limit, True, dict(opts.native))
@@ -166,10 +175,7 @@ def solve(problem: LQProblem | Transcription, nt: int | None = 100, defects: str
         certificate = certify(measure.qp, *measure.scale_solution(z, y_eq, y_in, mu), convexity, CERTIFICATE_TOL)
     timings["certify"] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - start
-    U, X, P, Um = tr.layout.unpack(z)
-    multipliers = _split_multipliers(tr, y_eq, y_in, mu)
-    sol = Solution(result.status, qp.objective(z), tr.t.copy(), X, U, P, Um, multipliers, certificate, timings,
-                   name, result.message, _method(tr), z, result.info)
+    sol = _solution(tr, result.status, z, y_eq, y_in, mu, certificate, timings, name, result.message, result.info)
     if result.status is Status.OPTIMAL and not certificate.certified:
         logger.warning("dtqp: %s reports optimal but the certificate fails: %s", name, certificate.summary())
     if verbose >= 1:
@@ -182,8 +188,43 @@ def _or_zeros(v: np.ndarray | None, n: int) -> np.ndarray:
     return np.zeros(n) if v is None else np.asarray(v, dtype=float)
 
 
-def _method(tr: Transcription) -> dict[str, str]:
-    return {"defects": tr.method.name, "quadrature": tr.quadrature.name, "ordering": tr.layout.ordering}
+def _solution(tr: Transcription | MultiphaseTranscription, status: Status, z: np.ndarray, y_eq: np.ndarray,
+              y_in: np.ndarray, mu: np.ndarray, certificate: Any, timings: dict[str, float], backend: str,
+              message: str, info: Any) -> Solution:
+    """The Solution of a point of ``tr``'s QP; for a multiphase transcription with one Solution per phase
+    (same status and certificate: the stacked QP is solved and certified as a whole)."""
+    U, X, P, Um = tr.layout.unpack(z)
+    phases: tuple[Solution, ...] = ()
+    if isinstance(tr, MultiphaseTranscription):
+        phases = tuple(_solution(phase, status, *tr.split(k, z, y_eq, y_in, mu), certificate, {}, backend, "", None)
+                       for k, phase in enumerate(tr.phases))
+        multipliers = _multiphase_multipliers(tr, phases, y_eq, y_in, mu)
+    else:
+        multipliers = _split_multipliers(tr, y_eq, y_in, mu)
+    return Solution(status, tr.qp.objective(z), tr.t.copy(), X, U, P, Um, multipliers, certificate, timings,
+                    backend, message, _method(tr), z, info, phases)
+
+
+def _multiphase_multipliers(tr: MultiphaseTranscription, phases: tuple[Solution, ...], y_eq: np.ndarray,
+                            y_in: np.ndarray, mu: np.ndarray) -> Multipliers:
+    parts = [p.multipliers for p in phases]
+    same = len({m.defects.shape[1] for m in parts}) == 1
+    defects = np.vstack([m.defects for m in parts]) if same else np.zeros((0, 0))
+    groups: dict[str, dict[str, np.ndarray]] = {"equality": {}, "inequality": {}}
+    for k, m in enumerate(parts):
+        groups["equality"].update({f"phase[{k}].{key}": v for key, v in m.equality.items()})
+        groups["inequality"].update({f"phase[{k}].{key}": v for key, v in m.inequality.items()})
+    for j, link in enumerate(tr.problem.linkage):
+        kind, y = ("equality", y_eq) if link.kind == "eq" else ("inequality", y_in)
+        rows = (tr.qp.eq_groups if link.kind == "eq" else tr.qp.ineq_groups)[f"linkage[{j}]"]
+        groups[kind][f"linkage[{j}]"] = y[rows]
+    return Multipliers(defects, groups["equality"], groups["inequality"], mu, y_eq, y_in)
+
+
+def _method(tr: Transcription | MultiphaseTranscription) -> dict[str, str]:
+    phases = getattr(tr, "phases", (tr,))
+    return {"defects": " | ".join(p.method.name for p in phases),
+            "quadrature": " | ".join(p.quadrature.name for p in phases), "ordering": tr.layout.ordering}
 
 
 def _split_multipliers(tr: Transcription, y_eq: np.ndarray, y_in: np.ndarray, mu: np.ndarray) -> Multipliers:

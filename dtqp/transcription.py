@@ -156,6 +156,10 @@ class Transcription:
         """Interval midpoints (where midpoint controls live)."""
         return 0.5 * (self.t[1:] + self.t[:-1])
 
+    def determined_states(self) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+        """State entries of ``z`` and the defect rows that determine them (for the convexity check)."""
+        return self.method.determined_states(self.layout)
+
     def backend(self, name: str) -> Backend:
         """The backend object for ``name``, created once per transcription so that it can reuse structure."""
         key = name.lower()

@@ -1,0 +1,138 @@
+"""Multiphase problems: linkage (state jump, shared parameter, interior point), splits, loading, errors."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import dtqp
+from dtqp.multiphase import MultiphaseProblem, Phase
+
+
+def _integrator(t0, tf, bounds=(), G=None, n_params=None, lagrange=()):
+    """x' = u (+ G p) on [t0, tf] with cost ∫ u² (+ extra terms)."""
+    return dtqp.LQProblem(t0, tf, A=[[0.0]], B=[[1.0]], G=G, n_params=n_params,
+                          lagrange=[("u", "u", [[1.0]]), *lagrange], bounds=list(bounds))
+
+
+def _link(phase, left, right, b, kind="eq"):
+    return {"phase": phase, "type": kind, "b": b, "terms_left": [{"var": v, "coef": c} for v, c in left],
+            "terms_right": [{"var": v, "coef": c} for v, c in right]}
+
+
+def _jump_problem(kind="eq"):
+    """x(0) = 0, x(2) = 1, a jump x0⁽¹⁾ − xf⁽⁰⁾ = 0.5 (or ≤ 0.5): each phase moves 0.25, J = 2 · 0.25²."""
+    return MultiphaseProblem([_integrator(0, 1, [("x0", [0], [0])]), _integrator(1, 2, [("xf", [1], [1])])],
+                             [_link(0, [("xf", [[-1.0]])], [("x0", [[1.0]])], [0.5], kind)])
+
+
+@pytest.mark.parametrize("kind", ["eq", "ineq"])
+def test_state_jump(kind):
+    sol = dtqp.solve(_jump_problem(kind), nt=11)
+    tol = 1e-12 if kind == "eq" else 1e-7  # kkt solve vs interior point
+    assert sol.certificate.certified
+    assert sol.objective == pytest.approx(0.125, abs=tol)
+    first, second = sol.phases
+    assert second.X[0, 0] - first.X[-1, 0] == pytest.approx(0.5, abs=tol)
+    assert first.objective + second.objective == pytest.approx(sol.objective, abs=1e-14)
+    assert sol.X.shape == (22, 1) and sol.t.shape == (22,) and sol.t[10] == sol.t[11] == 1.0
+    y = sol.multipliers.equality.get("linkage[0]", sol.multipliers.inequality.get("linkage[0]"))
+    assert abs(y[0]) == pytest.approx(0.5, rel=1e-6)  # J(jump) = (1 − jump)²/2: |dJ/d jump| = 0.5
+    if kind == "ineq":
+        assert y[0] > 0  # the jump bound is active
+
+
+def test_shared_parameter():
+    """x' = p + u, then x' = 2p + u, cost ∫u² + p² per phase, x(0) = 0, x(2) = 1, p shared: J = 2/13."""
+    phases = [_integrator(0, 1, [("x0", [0], [0])], G=[[1.0]], n_params=1, lagrange=[("p", "p", [[1.0]])]),
+              _integrator(1, 2, [("xf", [1], [1])], G=[[2.0]], n_params=1, lagrange=[("p", "p", [[1.0]])])]
+    continuity = _link(0, [("xf", [[-1.0]])], [("x0", [[1.0]])], [0.0])
+    shared = _link(0, [("p", [[-1.0]])], [("p", [[1.0]])], [0.0])
+    sol = dtqp.solve(MultiphaseProblem(phases, [continuity, shared]), nt=6)
+    assert sol.certificate.certified
+    assert sol.objective == pytest.approx(2 / 13, abs=1e-12)
+    np.testing.assert_allclose(sol.P, [3 / 13, 3 / 13], atol=1e-12)
+    # without sharing, each phase picks its own parameter and the optimum is lower
+    free = dtqp.solve(MultiphaseProblem(phases, [continuity]), nt=6)
+    assert free.objective < sol.objective - 1e-3
+
+
+def test_interior_point_constraint():
+    """x(0) = x(2) = 0 and x(1) = 1 (the first phase's final-state bound): J = 1 + 1."""
+    phases = [_integrator(0, 1, [("x0", [0], [0]), ("xf", [1], [1])]), _integrator(1, 2, [("xf", [0], [0])])]
+    sol = dtqp.solve(MultiphaseProblem(phases, [_link(0, [("xf", [[-1.0]])], [("x0", [[1.0]])], [0.0])]),
+                     nt=9, defects="HS")
+    assert sol.certificate.certified
+    assert sol.objective == pytest.approx(2.0, abs=1e-12)
+    np.testing.assert_allclose(sol.phases[1].U, -1.0, atol=1e-10)
+
+
+def _split(problem, cut):
+    """The problem on [t0, cut] and [cut, tf], its initial bounds in the first, final ones in the second."""
+    first = problem.replace(tf=cut, bounds=[b for b in problem.bounds if b.var not in ("xf", "uf")],
+                            mayer=[m for m in problem.mayer if "xf" not in (m.left, m.right)])
+    second = problem.replace(t0=cut, bounds=[b for b in problem.bounds if b.var not in ("x0", "u0")],
+                             mayer=[m for m in problem.mayer if "x0" not in (m.left, m.right)])
+    nx, nu = problem.n_states, problem.n_controls
+    links = [_link(0, [("xf", -np.eye(nx))], [("x0", np.eye(nx))], np.zeros(nx))]
+    return first, second, links, nu
+
+
+@pytest.mark.parametrize("case", ["bryson-denham", "lqr-scalar"])
+def test_split_trapezoid_equals_single_phase(peer_case_dir, case):
+    """TR on one mesh = TR on the two halves with x and u continuity (the same discrete QP)."""
+    problem = dtqp.load_problem(peer_case_dir / f"{case}.json")
+    first, second, links, nu = _split(problem, 0.4 * problem.tf)
+    links.append(_link(0, [("uf", -np.eye(nu))], [("u0", np.eye(nu))], np.zeros(nu)))
+    single = dtqp.solve(problem, nt=101)
+    multi = dtqp.solve(MultiphaseProblem([Phase(first, nt=41), Phase(second, nt=61)], links))
+    assert multi.certificate.certified
+    assert multi.objective == pytest.approx(single.objective, rel=1e-10)
+
+
+def test_split_pseudospectral_reaches_the_single_phase_optimum(peer_case_dir):
+    problem = dtqp.load_problem(peer_case_dir / "jaddu-shimemura-0.json")
+    first, second, links, _ = _split(problem, 0.3)
+    sol = dtqp.solve(MultiphaseProblem([first, Phase(second, mesh="CGL")], links), nt=18, defects="PS")
+    assert sol.method["quadrature"] == "gauss-lobatto | clenshaw-curtis"
+    assert sol.objective == pytest.approx(problem.metadata["reference"]["objective"], rel=1e-7)
+
+
+def test_load_problem_reads_phases_and_linkage(peer_case_dir, tmp_path):
+    problem = dtqp.load_problem(peer_case_dir / "lqr-scalar.json")
+    first, second, links, _ = _split(problem, 0.5)
+    data = {"schema": "peer-case/v1", "name": "lqr-scalar split", "reference": {"objective": 1.0},
+            "phases": [{k: v for k, v in dtqp.to_dict(p).items() if k not in ("schema", "name", "reference")}
+                       for p in (first, second)],
+            "linkage": [{**link, "terms_left": [{"var": "xf", "coef": [[-1.0]]}],
+                         "terms_right": [{"var": "x0", "coef": [[1.0]]}], "b": [0.0]} for link in links]}
+    path = tmp_path / "split.json"
+    path.write_text(json.dumps(data))
+    loaded = dtqp.load_problem(path)
+    assert isinstance(loaded, MultiphaseProblem) and len(loaded.phases) == 2
+    assert loaded.metadata["reference"] == {"objective": 1.0}
+    sol = dtqp.solve(loaded, nt=20, defects="PS")
+    assert sol.objective == pytest.approx(problem.metadata["reference"]["objective"], rel=1e-10)
+
+
+def test_multiphase_errors():
+    a, b = _integrator(0, 1), _integrator(1, 2)
+    with pytest.raises(dtqp.ValidationError, match="phases must hold at least two phases; got 1"):
+        MultiphaseProblem([a])
+    with pytest.raises(dtqp.ValidationError, match=r"phases\[1\] must be a Phase or an LQProblem; got str"):
+        MultiphaseProblem([a, "b"])
+    with pytest.raises(dtqp.ValidationError, match=r"linkage\[0\].phase must be an integer in \[0, 0\]"):
+        MultiphaseProblem([a, b], [_link(1, [("xf", [[1.0]])], [], [0.0])])
+    with pytest.raises(dtqp.ValidationError, match=r"linkage\[0\].type must be 'eq' or 'ineq'; got 'le'"):
+        MultiphaseProblem([a, b], [_link(0, [("xf", [[1.0]])], [], [0.0], kind="le")])
+    with pytest.raises(dtqp.ValidationError, match=r"terms_left\[0\].var must be one of \['xf', 'uf', 'p'\]"):
+        MultiphaseProblem([a, b], [_link(0, [("x0", [[1.0]])], [], [0.0])])
+    with pytest.raises(dtqp.ValidationError, match=r"terms_right\[0\].coef must have shape \(1, 1\); got \(1, 2\)"):
+        MultiphaseProblem([a, b], [_link(0, [("xf", [[1.0]])], [("x0", [[1.0, 2.0]])], [0.0])])
+    with pytest.raises(dtqp.ValidationError, match=r"linkage\[0\].b must have 1 entries; got 2"):
+        MultiphaseProblem([a, b], [_link(0, [("xf", [[1.0]])], [], [0.0, 1.0])])
+    with pytest.raises(dtqp.ValidationError, match=r"linkage\[0\] may have keys phase, type, terms_left"):
+        MultiphaseProblem([a, b], [{"phase": 0, "terms": []}])
+    with pytest.raises(dtqp.ValidationError, match="a multiphase file keeps"):
+        dtqp.load_problem({"phases": [dtqp.to_dict(a), dtqp.to_dict(b)], "t0": 0})
