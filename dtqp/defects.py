@@ -38,7 +38,7 @@ from numpy.typing import NDArray
 from .affine import LinearCombination, StackedAffine
 from .errors import UnknownNameError, ValidationError
 from .layout import Layout
-from .mesh import differentiation_matrix
+from .mesh import differentiation_matrix, lgl_intervals, lgl_nodes
 from .problem import LQProblem
 
 
@@ -125,7 +125,8 @@ class DefectMethod:
         """
         return self.defects(disc).to_affine(interval_blocks(layout))
 
-    def determined_states(self, layout: Layout) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    def determined_states(self, layout: Layout, t: NDArray[np.float64]
+                          ) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
         """State entries of ``z`` and defect rows (positions within the defect group) such that those rows
         determine those states given the other variables (a square, generically nonsingular block).
 
@@ -265,7 +266,8 @@ class Pseudospectral(DefectMethod):
     def default_quadrature(self, mesh: str) -> str | None:
         return self.mesh_quadrature.get(mesh)
 
-    def determined_states(self, layout: Layout) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    def determined_states(self, layout: Layout, t: NDArray[np.float64]
+                          ) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
         """``x_1 … x_N`` by the rows of nodes ``1 … N``: ``D[1:, 1:]`` is nonsingular (a polynomial of degree
         ``N`` with ``p(τ_0) = 0`` and ``p'(τ_i) = 0`` at ``N`` nodes vanishes), while the full ``D`` is not."""
         nx = layout.x.shape[1]
@@ -288,6 +290,49 @@ class Pseudospectral(DefectMethod):
         return aff
 
 
+class MultiIntervalPseudospectral(DefectMethod):
+    r"""``PS`` on every interval of a composite LGL mesh: ``D_m X_j - h_j/2 · F(X_j, U_j, p) = 0`` at the ``m``
+    nodes of interval ``j`` (``D_m`` the LGL differentiation matrix of ``m`` nodes).
+
+    Neighbouring intervals share their end node, so states, controls and parameters are continuous there
+    (the linkage of multi-interval PS); both intervals collocate at it. The rows of nodes ``1 … m-1`` of
+    every interval determine ``x_1 … x_N`` (block-triangular, each block ``D_m[1:, 1:]``-like).
+    """
+
+    name, aliases, order, one_step, default_mesh = ("multi-interval-pseudospectral", ("PS-MI",), 0, False,
+                                                    "multi-interval-lgl")
+
+    def default_quadrature(self, mesh: str) -> str | None:
+        return "composite-gauss-lobatto"
+
+    def determined_states(self, layout: Layout, t: NDArray[np.float64]
+                          ) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+        nx = layout.x.shape[1]
+        n_int, m = lgl_intervals(t, f"defects {self.name!r}").shape
+        samples = (np.arange(n_int)[:, None] * m + np.arange(1, m)).ravel()
+        return layout.x[1:].ravel(), (samples[:, None] * nx + np.arange(nx)).ravel()
+
+    def defects(self, disc: Discretization) -> LinearCombination:
+        raise NotImplementedError("multi-interval pseudospectral defects are not one-step; use affine")
+
+    def affine(self, disc: Discretization, layout: Layout) -> StackedAffine:
+        t = disc.t
+        index = lgl_intervals(t, f"defects {self.name!r}")
+        n_int, m = index.shape
+        nx = layout.x.shape[1]
+        node = index.ravel()  # the mesh node of every sample (interval j, local node i)
+        c = np.repeat(0.5 * (t[index[:, -1]] - t[index[:, 0]]), m)
+        A, B, G, d = (disc.at(n)[node] for n in "ABGd")
+        f = LinearCombination({"x": -c[:, None, None] * A, "u": -c[:, None, None] * B, "p": -c[:, None, None] * G},
+                              -c[:, None] * d[:, :, 0])
+        aff = f.to_affine({"x": layout.x[node], "u": layout.u[node],
+                           "p": np.broadcast_to(layout.p, (node.size, layout.p.size))})
+        D = differentiation_matrix(lgl_nodes(m))
+        j, i, a, k = np.meshgrid(np.arange(n_int), np.arange(m), np.arange(m), np.arange(nx), indexing="ij")
+        aff.add_entries(j * m + i, k, layout.x[index[j, a], k], D[i, a])
+        return aff
+
+
 _METHODS: dict[str, DefectMethod] = {}
 _ALIASES: dict[str, str] = {}
 
@@ -300,7 +345,7 @@ def register_defect_method(method: DefectMethod) -> None:
 
 
 for _m in (ForwardEuler(), Trapezoidal(), HermiteSimpson(), RungeKutta4(), ZeroOrderHold(), FirstOrderHold(),
-           Pseudospectral()):
+           Pseudospectral(), MultiIntervalPseudospectral()):
     register_defect_method(_m)
 
 

@@ -10,7 +10,10 @@ themselves with :func:`register_mesh`. On ``τ ∈ [-1, 1]`` with ``t = t0 + (tf
   ``τ ← τ - (τ P_N - P_{N-1}) / ((N + 1) P_N)``, quadratically convergent, ``O(N)`` memory, no tables);
   the nodes are symmetrized after the iteration;
 * ``"CGL"`` Chebyshev–Gauss–Lobatto: ``τ_j = -cos(π j / N)``, evaluated as ``sin(π (2j - N) / (2N))``,
-  which is exactly antisymmetric and accurate near ``τ = ±1``.
+  which is exactly antisymmetric and accurate near ``τ = ±1``;
+* ``"LGL-MI"`` composite LGL: equal intervals of :data:`MI_POINTS` LGL nodes each, neighbours sharing their
+  end node (``nt = 1 + 4 · intervals``); :func:`multi_interval_lgl` builds one on any breakpoints (for mesh
+  refinement), and :func:`lgl_interval_points` recognizes one.
 """
 from __future__ import annotations
 
@@ -93,6 +96,52 @@ def _on_horizon(nodes: Callable[[int], NDArray[np.float64]]) -> MeshFunction:
 
 register_mesh("legendre-gauss-lobatto", _on_horizon(lgl_nodes), ("LGL",))
 register_mesh("chebyshev-gauss-lobatto", _on_horizon(cgl_nodes), ("CGL",))
+
+#: LGL points per interval of the ``"LGL-MI"`` mesh (degree-4 polynomials)
+MI_POINTS = 5
+
+
+def multi_interval_lgl(breaks: ArrayLike, points: int = MI_POINTS) -> NDArray[np.float64]:
+    """Composite LGL nodes: ``points`` LGL nodes on each interval between increasing ``breaks`` (shared ends)."""
+    breaks = np.asarray(breaks, dtype=float)
+    tau = lgl_nodes(points)
+    inner = breaks[:-1, None] + np.diff(breaks)[:, None] * 0.5 * (tau[None, :-1] + 1.0)
+    return np.concatenate([inner.ravel(), breaks[-1:]])
+
+
+def _multi_interval_mesh(t0: float, tf: float, n_points: int) -> NDArray[np.float64]:
+    if (n_points - 1) % (MI_POINTS - 1):
+        raise ValidationError(f"nt must be 1 + {MI_POINTS - 1}·(number of intervals) for the LGL-MI mesh "
+                              f"({MI_POINTS} LGL points per interval); got {n_points} (e.g. "
+                              f"{1 + (MI_POINTS - 1) * max(1, round((n_points - 1) / (MI_POINTS - 1)))})")
+    return multi_interval_lgl(np.linspace(t0, tf, (n_points - 1) // (MI_POINTS - 1) + 1))
+
+
+register_mesh("multi-interval-lgl", _multi_interval_mesh, ("LGL-MI",))
+
+
+def lgl_interval_points(t: NDArray[np.float64]) -> int:
+    """Points per interval of a composite LGL mesh (:func:`multi_interval_lgl`, any interval lengths): the
+    largest ``m ≥ 3`` whose intervals all hold the ``m`` LGL nodes; 0 if there is none."""
+    n = t.size
+    for m in range(n, 2, -1):
+        if (n - 1) % (m - 1):
+            continue
+        seg = t[:-1].reshape(-1, m - 1)
+        ends = np.r_[seg[1:, 0], t[-1]]
+        tau = 2.0 * (seg - seg[:, :1]) / (ends - seg[:, 0])[:, None] - 1.0
+        if np.max(np.abs(tau - lgl_nodes(m)[None, :-1])) <= 1e-10:
+            return m
+    return 0
+
+
+def lgl_intervals(t: NDArray[np.float64], user: str) -> NDArray[np.intp]:
+    """Node indices ``(n_intervals, m)`` of the intervals of a composite LGL mesh (``user``: the caller)."""
+    m = lgl_interval_points(t)
+    if m == 0:
+        raise ValidationError(f"{user} needs a composite LGL mesh with at least 3 points per interval (mesh='LGL-MI' "
+                              "or dtqp.mesh.multi_interval_lgl(breaks, points)); got other points")
+    return np.arange((t.size - 1) // (m - 1))[:, None] * (m - 1) + np.arange(m)
 
 
 def barycentric_weights(tau: NDArray[np.float64]) -> NDArray[np.float64]:

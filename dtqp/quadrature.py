@@ -12,7 +12,9 @@ or the mean of the neighbouring node controls for methods without one):
 * ``CC`` Clenshaw–Curtis on the CGL mesh, weights by Waldvogel's FFT formula (*BIT* 46, 2006), exact for
   polynomials of degree ``n_points - 1`` (and ``n_points`` for odd ``n_points``).
 
-The two global quadratures check that the mesh is their node set (``ValidationError`` otherwise) and are the
+* ``G-MI`` composite Gauss–Lobatto on a composite LGL mesh (``LGL-MI``): Gauss–Lobatto on every interval.
+
+The global quadratures check that the mesh is their node set (``ValidationError`` otherwise) and are the
 default pairing of the pseudospectral defects ``PS`` on ``LGL`` and ``CGL`` meshes.
 """
 from __future__ import annotations
@@ -21,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import UnknownNameError, ValidationError
-from .mesh import cgl_nodes, lgl_nodes, lgl_weights
+from .mesh import cgl_nodes, lgl_intervals, lgl_nodes, lgl_weights
 
 
 class Quadrature:
@@ -116,6 +118,17 @@ class ClenshawCurtis(_NodeSetQuadrature):
     nodes, reference_weights = staticmethod(cgl_nodes), staticmethod(clenshaw_curtis_weights)
 
 
+class CompositeGaussLobatto(Quadrature):
+    name, aliases, order = "composite-gauss-lobatto", ("G-MI", "CGLQ"), 0  # 2m - 2 with m points per interval
+
+    def weights(self, t):
+        index = lgl_intervals(t, f"quadrature {self.name!r}")
+        w = np.zeros(t.size)
+        h = t[index[:, -1]] - t[index[:, 0]]
+        np.add.at(w, index, 0.5 * h[:, None] * lgl_weights(index.shape[1])[None, :])
+        return w, None
+
+
 _QUADRATURES: dict[str, Quadrature] = {}
 _ALIASES: dict[str, str] = {}
 
@@ -126,7 +139,8 @@ def register_quadrature(quad: Quadrature) -> None:
         _ALIASES[alias.lower()] = quad.name
 
 
-for _q in (CompositeEuler(), CompositeTrapezoid(), CompositeHermiteSimpson(), GaussLobatto(), ClenshawCurtis()):
+for _q in (CompositeEuler(), CompositeTrapezoid(), CompositeHermiteSimpson(), GaussLobatto(), ClenshawCurtis(),
+           CompositeGaussLobatto()):
     register_quadrature(_q)
 
 #: The quadrature DTQP pairs with each defect method when none is given.

@@ -158,7 +158,7 @@ class Transcription:
 
     def determined_states(self) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
         """State entries of ``z`` and the defect rows that determine them (for the convexity check)."""
-        return self.method.determined_states(self.layout)
+        return self.method.determined_states(self.layout, self.t)
 
     def backend(self, name: str) -> Backend:
         """The backend object for ``name``, created once per transcription so that it can reuse structure."""

@@ -94,3 +94,48 @@ def test_ps_quadrature_must_match_the_mesh(peer_case_dir):
     problem = dtqp.load_problem(peer_case_dir / "lqr-scalar.json")
     with pytest.raises(dtqp.ValidationError, match="must be used on the LGL mesh"):
         dtqp.transcribe(problem, nt=10, defects="PS", mesh="CGL", quadrature="G")
+
+
+# -- multi-interval PS (PS-MI) -----------------------------------------------------------------------
+def test_ps_mi_with_one_interval_is_ps(peer_case_dir):
+    problem = dtqp.load_problem(peer_case_dir / "jaddu-shimemura-0.json")
+    one = dtqp.solve(problem, nt=5, defects="PS-MI")
+    assert one.method["quadrature"] == "composite-gauss-lobatto"
+    assert one.objective == pytest.approx(dtqp.solve(problem, nt=5, defects="PS").objective, rel=1e-13)
+
+
+def test_ps_mi_converges_at_high_order_on_any_breakpoints(peer_case_dir):
+    problem = dtqp.load_problem(peer_case_dir / "anderson-moore-64.json")
+    ref = problem.metadata["reference"]["objective"]
+    intervals = [2, 4, 8]
+    err = [abs(dtqp.solve(problem, nt=1 + 4 * k, defects="PS-MI").objective - ref) / ref for k in intervals]
+    order = -np.polyfit(np.log(intervals), np.log(err), 1)[0]
+    assert order > 6  # degree-4 polynomials per interval
+    breaks = np.r_[0, np.cumsum(np.linspace(1, 2, 8))]
+    mesh = dtqp.mesh.multi_interval_lgl(breaks / breaks[-1] * problem.tf, points=6)
+    sol = dtqp.solve(problem, nt=None, defects="PS-MI", mesh=mesh)
+    assert sol.certificate.certified and abs(sol.objective - ref) / ref < 1e-9
+
+
+def test_ps_mi_composite_quadrature_exact_per_interval():
+    mesh = dtqp.mesh.multi_interval_lgl([0.0, 0.3, 1.0, 1.2], points=4)
+    w, _ = dtqp.quadrature.quadrature("G-MI").weights(mesh)
+    # a continuous piecewise polynomial of degree 2·4 − 3 = 5 with a kink at every breakpoint
+    P = np.polynomial.Polynomial
+    pieces = [(0.0, 0.3, P([0, 0, 0, 0, 0, 1.0])), (0.3, 1.0, P([0, 0, 0, 0, 0, 1.0]) + 3 * P([-0.3, 1]) ** 4)]
+    pieces.append((1.0, 1.2, pieces[1][2](1.0) + P([-1, 1]) ** 5 - 2 * P([-1, 1]) ** 2))
+    f = np.select([mesh <= b for _, b, _ in pieces], [p(mesh) for _, _, p in pieces])
+    exact = sum(p.integ()(b) - p.integ()(a) for a, b, p in pieces)
+    assert w @ f == pytest.approx(exact, rel=1e-13)
+    with pytest.raises(dtqp.ValidationError, match="needs a composite LGL mesh with at least 3 points"):
+        dtqp.quadrature.quadrature("G-MI").weights(np.linspace(0, 1, 6))
+
+
+def test_ps_mi_certifies_a_cross_term_and_rejects_a_bad_nt():
+    prob = dtqp.LQProblem(0, 1, A=[[0.0]], B=[[1.0]], lagrange=[("x", "u", [[1.0]]), ("u", "u", [[1.0]])],
+                          bounds=[("x0", [1.0], [1.0])])
+    sol = dtqp.solve(prob, nt=13, defects="PS-MI")
+    assert sol.certificate.convexity.method.startswith("reduced Hessian") and sol.certificate.certified
+    assert sol.objective == pytest.approx(-1 / 6, abs=1e-12)
+    with pytest.raises(dtqp.ValidationError, match=r"nt must be 1 \+ 4·\(number of intervals\) for the LGL-MI"):
+        dtqp.solve(prob, nt=12, defects="PS-MI")
