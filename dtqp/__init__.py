@@ -29,6 +29,7 @@ from .multiphase import Linkage, MultiphaseProblem, MultiphaseTranscription, Pha
 from .problem import (Bound, LinearConstraint, LQProblem, Term, evaluate_objective, output_objective,
                       output_objective_derivative)
 from .quadrature import Quadrature, register_quadrature
+from .refinement import RefinementResult, refine
 from .scaling import Scaling
 from .sensitivity import ProblemDerivative, objective_gradient
 from .solution import Multipliers, Solution
@@ -42,11 +43,12 @@ from .nlp import NLProblem, solve_nlp  # noqa: E402
 __all__ = [
     "Bound", "Certificate", "Convexity", "DTQPError", "DefectMethod", "ExpressionError", "LQProblem",
     "LinearConstraint", "Linkage", "MultiphaseProblem", "MultiphaseTranscription", "Multipliers", "NLProblem",
-    "NonConvexError", "Phase", "ProblemDerivative", "Quadrature",
+    "NonConvexError", "Phase", "ProblemDerivative", "Quadrature", "RefinementResult",
     "Scaling", "Solution", "SolverNotInstalledError", "SolverOptions", "Status", "Term", "Transcription",
     "UnknownNameError", "ValidationError", "available_backends", "codesign", "backend_names", "default_solver",
     "defect_names", "evaluate_objective", "get_backend", "load_problem", "objective_gradient",
-    "output_objective", "output_objective_derivative", "register_backend", "register_defect_method", "register_mesh", "register_quadrature",
+    "output_objective", "output_objective_derivative", "refine", "register_backend", "register_defect_method",
+    "register_mesh", "register_quadrature",
     "nlp", "save", "solve", "solve_nlp", "to_dict", "transcribe",
 ]
 __version__ = "0.1.0"
