@@ -202,3 +202,4 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 from . import study_cli  # noqa: E402,F401  (registers the co-design subcommands)
+from . import tables_cli  # noqa: E402,F401  (registers table-7dof, table-primary)

@@ -42,13 +42,13 @@ def config_from_args(args: argparse.Namespace) -> StudyConfig:
 
 
 def table(cases: dict[str, CaseResult]) -> str:
-    """The Table 4.3 analogue as text."""
-    lines = [f"{'case':18s} {'objective':>12s} {'k_sx [N/m]':>11s} {'k_sy [N/m]':>11s} {'k_sz [N/m]':>11s} "
-             f"{'status':>18s} {'time [s]':>8s}"]
+    """A study table (Table 4.3 analogue, or 4.1 / 4.2) as text; one column per plant variable."""
+    plant = list(next(iter(cases.values())).plant) if cases else []
+    lines = [f"{'case':18s} {'objective':>12s} " + " ".join(f"{n + ' [N/m]':>11s}" for n in plant)
+             + f" {'status':>18s} {'time [s]':>8s}"]
     for name, c in cases.items():
-        p = c.plant
-        lines.append(f"{name:18s} {c.objective:12.4e} {p['k_sx']:11.3e} {p['k_sy']:11.3e} {p['k_sz']:11.3e} "
-                     f"{c.status:>18s} {c.solve_time:8.2f}")
+        lines.append(f"{name:18s} {c.objective:12.4e} " + " ".join(f"{c.plant[n]:11.3e}" for n in plant)
+                     + f" {c.status:>18s} {c.solve_time:8.2f}")
     return "\n".join(lines)
 
 
@@ -57,14 +57,8 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
     cfg = config_from_args(args)
     start = time.perf_counter()
     cases = secondary_study(cfg, nlp=not args.no_nlp, verbose=0 if args.quiet else 1)
-    orderings = check_orderings(cases)
-    data = {"cases": {name: c.as_dict() for name, c in cases.items()},
-            "vehicle": cfg.vehicle_model("active").vehicle.name, "speed": cfg.v, "track": cfg.track,
-            "horizon": cfg.horizon, "mesh": {"nt": cfg.nt, "kind": "ED", "defects": "TR", "quadrature": "CTR"},
-            "orderings": orderings,
-            "improvement": {"S5/S4": cases["S5"].objective / cases["S4"].objective,
-                            "S5/S1_nested": cases["S5"].objective / cases["S1_nested"].objective},
-            "total_time": time.perf_counter() - start}
+    data = study_data(cfg, cases, "S", time.perf_counter() - start)
+    orderings = data["orderings"]
     _write_json(out / "results.json", data)
     if not args.no_plot:
         write_figures(cfg, cases, out)
@@ -75,8 +69,28 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
     return data
 
 
+def study_data(cfg: StudyConfig, cases: dict[str, CaseResult], prefix: str, total_time: float) -> dict[str, Any]:
+    """The JSON of a study table (``prefix`` ``"S"``, ``"P"`` or ``"G"``): cases, scenario, mesh, orderings and
+    the improvement factors of the passive case (``<prefix>5``) over open-loop control and nested co-design."""
+    passive = cases.get(f"{prefix}5")
+    improvement = {}
+    for other in (f"{prefix}4", f"{prefix}1_nested"):
+        if passive is not None and other in cases:
+            den = cases[other].objective
+            improvement[f"{prefix}5/{other}"] = passive.objective / den if den > 0 else float("inf")
+    return {"cases": {name: c.as_dict() for name, c in cases.items()},
+            "vehicle": cfg.vehicle_model("active").vehicle.name, "speed": cfg.v, "track": cfg.track,
+            "horizon": cfg.horizon, "mesh": {"nt": cfg.nt, "kind": "ED", "defects": "TR", "quadrature": "CTR"},
+            "force_bound": cfg.force_bound, "orderings": check_orderings(cases), "improvement": improvement,
+            "total_time": total_time}
+
+
 def _kind(name: str, case: CaseResult) -> str:
-    return case.extra.get("kind", "passive" if name == "S5" else "active")
+    """``kind`` of a simultaneous case; otherwise a QP case without controls is the passive car."""
+    if "kind" in case.extra:
+        return case.extra["kind"]
+    passive = name == "S5" or (case.solution is not None and case.solution.U.shape[1] == 0)
+    return "passive" if passive else "active"
 
 
 def _slot_forces(lq: LQCase, kind: str, sol: dtqp.Solution) -> np.ndarray:

@@ -76,7 +76,8 @@ def test_subcommands_are_registered_in_one_table(tmp_path):
         assert json.loads((tmp_path / "hello.json").read_text()) == {"n": 3}
     finally:
         cli.SUBCOMMANDS.pop("hello")
-    assert set(cli.SUBCOMMANDS) == {"mr-loops", "stability", "passive"}
+    assert "hello" not in cli.SUBCOMMANDS
+    assert set(cli.SUBCOMMANDS) >= {"mr-loops", "stability", "passive", "study", "table-7dof", "table-primary"}
 
 
 def _load(name: str):
