@@ -1,7 +1,7 @@
 """Problem files in the ``peer-case/v1`` JSON schema: :func:`load_problem`, :func:`to_dict`, :func:`save`.
 
 Single-phase files and multiphase ones (``phases`` + ``linkage``, read into a
-:class:`~dtqp.multiphase.MultiphaseProblem`; writing them is not supported yet).
+:class:`~dtqp.multiphase.MultiphaseProblem`).
 
 Matrices are nested row-major lists whose entries are numbers or numpy expressions in ``t`` (evaluated by
 the AST whitelist of :mod:`dtqp.timefunc`, never by ``eval`` of arbitrary code). Variables may be named
@@ -59,8 +59,9 @@ def load_problem(source: str | Path | Mapping[str, Any]) -> LQProblem | Multipha
         raise ValidationError(f"{where}: a multiphase file keeps {sorted(stray)} inside its phases; got them at the "
                               "top level")
     metadata = {k: v for k, v in data.items() if k not in ("phases", "linkage")}
-    return MultiphaseProblem([_load_phase(p, f"{where}: phases[{k}]", {}) for k, p in enumerate(phases)],
-                             data.get("linkage", []), name=str(data.get("name", "")), metadata=metadata)
+    loaded = [_load_phase(p, f"{where}: phases[{k}]", {key: v for key, v in p.items() if key not in _PROBLEM_KEYS})
+              for k, p in enumerate(phases)]
+    return MultiphaseProblem(loaded, data.get("linkage", []), name=str(data.get("name", "")), metadata=metadata)
 
 
 def _load_phase(data: dict[str, Any], where: str, metadata: dict[str, Any]) -> LQProblem:
@@ -102,9 +103,19 @@ def _bound_side(tm: TimeMatrix, name: str) -> list:
     return [None if isinstance(v[0], float) and not np.isfinite(v[0]) else v[0] for v in values]
 
 
-def to_dict(problem: LQProblem) -> dict[str, Any]:
-    """The ``peer-case/v1`` dict of a problem (its metadata keys included)."""
-    data: dict[str, Any] = {"schema": f"{SCHEMA} (see README.md)", "name": problem.name}
+def to_dict(problem: LQProblem | MultiphaseProblem) -> dict[str, Any]:
+    """The ``peer-case/v1`` dict of a problem (its metadata keys included); ``phases`` + ``linkage`` for a
+    multiphase problem (the phases' transcription options are not part of the schema and are not written)."""
+    if isinstance(problem, MultiphaseProblem):
+        data: dict[str, Any] = {"schema": f"{SCHEMA} (see README.md)", "name": problem.name}
+        data.update({k: v for k, v in problem.metadata.items() if k not in ("schema", "name")})
+        data["phases"] = [{k: v for k, v in to_dict(ph.problem).items() if k != "schema"} for ph in problem.phases]
+        data["linkage"] = [{"phase": link.phase, "type": link.kind, "b": link.b.tolist(),
+                            **{side: [{"var": v, "coef": c.tolist()} for v, c in terms]
+                               for side, terms in (("terms_left", link.left), ("terms_right", link.right))}}
+                           for link in problem.linkage]
+        return data
+    data = {"schema": f"{SCHEMA} (see README.md)", "name": problem.name}
     data.update({k: v for k, v in problem.metadata.items() if k not in ("schema", "name")})
     data.update({"t0": problem.t0, "tf": problem.tf,
                  "dims": {"nu": problem.n_controls, "nx": problem.n_states, "np": problem.n_params}})
@@ -122,6 +133,6 @@ def to_dict(problem: LQProblem) -> dict[str, Any]:
     return data
 
 
-def save(problem: LQProblem, path: str | Path) -> None:
+def save(problem: LQProblem | MultiphaseProblem, path: str | Path) -> None:
     """Write a problem as a ``peer-case/v1`` JSON file."""
     Path(path).write_text(json.dumps(to_dict(problem), indent=1))

@@ -116,6 +116,14 @@ def test_load_problem_reads_phases_and_linkage(peer_case_dir, tmp_path):
     assert sol.objective == pytest.approx(problem.metadata["reference"]["objective"], rel=1e-10)
 
 
+def test_save_and_load_round_trip(tmp_path):
+    problem = _jump_problem("ineq")
+    dtqp.save(problem, tmp_path / "jump.json")
+    loaded = dtqp.load_problem(tmp_path / "jump.json")
+    assert dtqp.to_dict(loaded) == dtqp.to_dict(problem)
+    assert dtqp.solve(loaded, nt=11).objective == pytest.approx(0.125, abs=1e-7)
+
+
 def test_multiphase_errors():
     a, b = _integrator(0, 1), _integrator(1, 2)
     with pytest.raises(dtqp.ValidationError, match="phases must hold at least two phases; got 1"):
