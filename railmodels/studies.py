@@ -185,8 +185,9 @@ def plant_study(cfg: StudyConfig, plant: Sequence[str], theta_ref: Sequence[floa
                 nlp: bool = True, verbose: int = 0) -> dict[str, CaseResult]:
     """One co-design table: passive reference, open-loop control, nested QP co-design and the simultaneous NLPs.
 
-    ``labels`` maps the roles ``passive, olc, nested, simultaneous, damper`` to case names (e.g. ``S5, S4,
-    S1_nested, S1_simultaneous, S2``); roles without a label are not run.
+    ``labels`` maps the roles ``passive, olc, nested, simultaneous, damper, mr`` to case names (e.g. ``S5, S4,
+    S1_nested, S1_simultaneous, S2, S3``); roles without a label are not run. ``mr`` is the MR-damper NLP of
+    :mod:`railmodels.mr_codesign` (run when ``nlp``).
     """
     from .simultaneous import SimultaneousCase, run_simultaneous
 
@@ -224,16 +225,21 @@ def plant_study(cfg: StudyConfig, plant: Sequence[str], theta_ref: Sequence[floa
             case.lq.model.vehicle.suspension.c_py
         cases[labels["damper"]] = run_simultaneous(labels["damper"], case, guess, c_ref=c_ref)
         _progress(verbose, f"{labels['damper']}: {cases[labels['damper']].objective:.4e}")
+    if nlp and "mr" in labels:
+        from .mr_codesign import run_mr
+        cases[labels["mr"]] = run_mr(labels["mr"], cfg, plant, theta_ref)
+        _progress(verbose, f"{labels['mr']}: {cases[labels['mr']].objective:.4e}")
     return cases
 
 
 def secondary_study(cfg: StudyConfig | None = None, nlp: bool = True, verbose: int = 0) -> dict[str, CaseResult]:
-    """Table 4.3 (plant ``k_sx, k_sy, k_sz``): S5, S4, S1 nested, S1 simultaneous and S2, from the reference plant."""
+    """Table 4.3 (plant ``k_sx, k_sy, k_sz``): S5, S4, S1 nested, S1 simultaneous, S2 and S3, from the reference
+    plant."""
     cfg = cfg or StudyConfig()
     theta_ref = [THESIS_REFERENCE_SECONDARY[n] for n in SECONDARY]
     return plant_study(cfg, SECONDARY, theta_ref,
                        {"passive": "S5", "olc": "S4", "nested": "S1_nested", "simultaneous": "S1_simultaneous",
-                        "damper": "S2"}, nlp=nlp, verbose=verbose)
+                        "damper": "S2", "mr": "S3"}, nlp=nlp, verbose=verbose)
 
 
 def ordering_rules(prefix: str) -> list[tuple[str, str, str, str]]:

@@ -94,9 +94,12 @@ def _kind(name: str, case: CaseResult) -> str:
 
 
 def _slot_forces(lq: LQCase, kind: str, sol: dtqp.Solution) -> np.ndarray:
-    """Forces of the four slots along a solution: u (active), −c ∘ (R ξ) (damper), none (passive)."""
+    """Forces of the four slots along a solution: u (active), −c ∘ (R ξ) (damper), −F_MR (mr), none (passive)."""
     if kind == "damper":
         return -sol.U * (sol.X @ lq.model.damper_velocity_map().T)
+    if kind == "mr":
+        from .mr_codesign import mr_slot_forces
+        return mr_slot_forces(lq.model, sol.X)
     return sol.U
 
 
@@ -112,7 +115,7 @@ def case_outputs(cfg: StudyConfig, name: str, case: CaseResult, outputs: list[st
         om = lq.model.output(out, case.plant)
         C, D, F, Fd = (np.atleast_2d(m) for m in (om.C, om.D, om.F, om.F_d))
         u = forces if forces.shape[1] else np.zeros((sol.t.size, D.shape[1]))
-        res[out] = sol.X @ C.T + u @ D.T + w @ F.T + wd @ Fd.T
+        res[out] = sol.X[:, :C.shape[1]] @ C.T + u @ D.T + w @ F.T + wd @ Fd.T  # MR: damper states follow ξ
     return res
 
 
@@ -128,7 +131,7 @@ def case_integrand(cfg: StudyConfig, name: str, case: CaseResult) -> np.ndarray:
     forces = _slot_forces(lq, kind, sol)
     data = index.stacked()
     u = forces if forces.shape[1] else np.zeros((sol.t.size, data.D.shape[1]))
-    r = sol.X @ data.C.T + u @ data.D.T + w @ data.F.T + wd @ data.F_d.T
+    r = sol.X[:, :data.C.shape[1]] @ data.C.T + u @ data.D.T + w @ data.F.T + wd @ data.F_d.T
     return np.einsum("ni,ij,nj->n", r, data.W, r)
 
 
@@ -168,8 +171,15 @@ def write_figures(cfg: StudyConfig, cases: dict[str, CaseResult], out: Path) -> 
     fig.savefig(out / "fig4_11_index_integrand.png", dpi=110)
     plt.close(fig)
     fig, ax = plt.subplots(figsize=(8, 3))
+    vax = None
     for name, c in cases.items():
         if c.solution is not None and c.solution.status.is_optimal and c.solution.U.size:
+            if _kind(name, c) == "mr":  # voltages on their own axis
+                vax = ax.twinx() if vax is None else vax
+                vax.plot(c.solution.t, c.solution.U[:, 0], "k--", label=f"{name}: v [V], slot sy_t1_r")
+                vax.set_ylabel("MR voltage [V]")
+                vax.legend(fontsize=8, loc="lower right")
+                continue
             label = "c [N s/m]" if _kind(name, c) == "damper" else "u [N]"
             ax.plot(c.solution.t, c.solution.U[:, 0], label=f"{name}: {label}, slot sy_t1_r")
     ax.set_xlabel("t [s]")

@@ -1,0 +1,422 @@
+r"""Simultaneous co-design with MR dampers in the controllable slots (S3, G3, P3 of thesis chapter 4).
+
+Each of the four slots holds a Spencer (1997) modified Bouc–Wen damper (:mod:`railmodels.mr_damper`)
+commanded by a voltage ``v_j(t) ∈ [0, V_max]``. The NLP state appends the damper states to the vehicle
+state ``ξ = [q; q']``::
+
+    x = [ξ; y_1..y_4; z_1..z_4; u_1..u_4]      (n_x + 12 states; u_j the filtered voltage [V])
+    controls: the command voltages v_1..v_4 [V];   parameters: the plant p = θ / θ_ref
+
+Piston motion of damper ``j``: ``x_j = P_j ξ`` (relative displacement across the slot, positive when the
+slot extends, :meth:`~railmodels.model.LateralModel.damper_displacement_map`) and ``x_j' = R_j ξ``
+(:meth:`~railmodels.model.LateralModel.damper_velocity_map`). Spencer's force ``F_j = c_1 y_j' + k_1 x_j``
+resists the extension (``F ≈ c x'`` at large velocity), so the force the slot pushes the bodies apart with
+is ``F_s,j = −F_j`` — the sign of a passive damper ``u = −c (R ξ)`` of :mod:`railmodels.model`::
+
+    ξ'   = A(p) ξ + B F_s + d(t),          F_s = −(c_1(u) y' + k_1 P ξ)
+    y_j' = (α(u) z + c_0(u) x' + k_0 (x − y)) / (c_0(u) + c_1(u))
+    z_j' = −γ |x' − y'| z |z| − β (x' − y') z² + A (x' − y')                     (n = 2)
+    u_j' = −η (u − v)
+
+The accumulator preload ``−k_1 x_0`` of Spencer's model is a constant force: it is carried by the static
+equilibrium about which the vehicle model is linearized and is left out (``x0 = 0``).
+
+The performance index (4.2a or 4.1a) takes ``F_s`` as its slot-force term: with ``r = C_y(p) ξ + D F_s + e(t)``
+the integrand is ``rᵀ W r`` exactly as in the active case, where ``F_s`` is the control.
+
+Damper and voltage range: the rail-sized damper :func:`~railmodels.mr_damper.rail_damper` (the Spencer set
+×10, forces of ±15 kN at 2.5 Hz / 15 mm, the range of the car's 54.8 kN s/m passive lateral damper at
+0.1–0.3 m/s) and ``V_max = params.v_max = 2.25 V``, the largest voltage of Spencer's identification: the
+coefficients ``α(u), c_0(u), c_1(u)`` are fitted as linear in ``u`` on ``[0, 2.25] V`` only (the fluid
+saturates magnetically above it), so a larger ``V_max`` would extrapolate the model.
+
+Smoothing: ``|·|`` is replaced by ``sqrt(r² + ε²)`` with ``ε = 1e-5`` (m/s for ``|x' − y'|``, m for ``|z|``),
+the same for the NLP and for the forward simulation that checks it. The smoothed ``z'`` differs from the
+exact one by at most ``γ ε z² + γ |r| |z| ε + β |r| ε²`` (:func:`smoothing_error_bound`); with the yield
+level ``z ≤ z_sat = sqrt(A / (β + γ)) = 6.4 mm`` and ``|r| ≤ 0.1 m/s`` that is ``≤ 0.025 m/s`` against the
+``A |r|`` scale of ``z'`` (30 m/s at 0.1 m/s), i.e. below 1e-3 relative.
+
+Derivatives: the Jacobian of ``f`` is analytic (:func:`~railmodels.mr_damper.bouc_wen_jacobian` for the
+damper rows, :func:`~railmodels.mr_damper.mr_force_gradient` for the force in the vehicle rows, ``∂A/∂p ξ``
+for the plant); the integrand gradient follows by the chain rule through ``F_s``. The class reuses the
+vehicle part (``A(p)``, ``C_y(p)``, ``d``, ``e``, scaling of ``p``) of
+:class:`~railmodels.simultaneous.SimultaneousCase`.
+
+Initial guess (a feasible point, better than an S5 trajectory with simulated damper states): the TR
+recursion of the coupled vehicle + damper system itself, solved step by step by Newton's method on the
+NLP mesh, at the constant voltage among ``{0, V_max/4, V_max/2, V_max}`` with the lowest index. It
+satisfies every defect, so the optimizer starts feasible from the best "passive-on" MR design.
+
+Forward check (:meth:`MRCase.forward_check`): the vehicle + damper ODE driven by the optimal voltage
+interpolated linearly between the nodes (the control the TR defects imply), integrated by scipy Radau with
+this Jacobian at ``rtol = 1e-10``, compared with the NLP states, forces and index.
+"""
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.integrate import solve_ivp, trapezoid
+
+import dtqp
+from dtqp.nlp import NLProblem, solve_nlp
+
+from .errors import RailModelsError
+from .model import LateralModel
+from .mr_damper import (
+    MRDamperParameters,
+    bouc_wen_jacobian,
+    mr_force_gradient,
+    rail_damper,
+    rhs_and_force,
+)
+from .simultaneous import SimultaneousCase, default_nlp_method
+from .studies import (
+    PRIMARY,
+    SECONDARY,
+    STIFFNESS_BOUNDS,
+    CaseResult,
+    StudyConfig,
+    plant_study,
+)
+from .vehicles import THESIS_REFERENCE_SECONDARY
+
+__all__ = [
+    "EPS",
+    "MRCase",
+    "mr_primary_case",
+    "mr_secondary_case",
+    "mr_slot_forces",
+    "run_mr",
+    "smoothing_error_bound",
+]
+
+#: Smoothing of ``|·|`` in the Bouc–Wen equation (m/s for the relative velocity, m for z).
+EPS = 1e-5
+#: Constant voltages (fractions of V_max) tried for the feasible initial guess.
+GUESS_FRACTIONS = (0.0, 0.25, 0.5, 1.0)
+N_DAMPERS = 4
+
+
+def smoothing_error_bound(params: MRDamperParameters, eps: float, r_max: float, z_max: float | None = None) -> float:
+    """Bound [m/s] on ``|z'_ε − z'|`` for ``|x' − y'| ≤ r_max`` and ``|z| ≤ z_max`` (default the yield level
+    ``sqrt(A/(β+γ))``), for ``n = 2``: ``γ ε z² + γ r |z| ε + β r ε²``."""
+    if params.n != 2:
+        raise RailModelsError(f"params.n must be 2 for this bound; got {params.n}")
+    z = np.sqrt(params.A / (params.beta + params.gamma)) if z_max is None else z_max
+    return float(params.gamma * eps * z * z + params.gamma * r_max * z * eps + params.beta * r_max * eps ** 2)
+
+
+class MRCase(SimultaneousCase):
+    """The simultaneous NLP with MR dampers in the four slots (states ``[ξ; y; z; u]``, controls ``v``).
+
+    Parameters
+    ----------
+    cfg : study configuration (model, mesh, horizon, speed, track).
+    plant : plant variable names held in ``p``.
+    theta_ref : reference plant values (the start and the scale of ``p``) [N/m].
+    bounds : ``(lo, hi)`` of every plant variable [N/m].
+    params : damper parameters (default :func:`~railmodels.mr_damper.rail_damper`); the preload ``x0`` is
+        set to 0 (see the module docstring).
+    eps : smoothing of ``|·|`` (> 0 for the NLP).
+    v_max : largest command voltage [V] (default ``params.v_max``).
+    """
+
+    def __init__(self, cfg: StudyConfig, plant: Sequence[str], theta_ref: Sequence[float],
+                 bounds: tuple[float, float] = STIFFNESS_BOUNDS, params: MRDamperParameters | None = None,
+                 eps: float = EPS, v_max: float | None = None) -> None:
+        super().__init__(cfg, plant, theta_ref, bounds, "active")
+        self.kind = "mr"
+        base = params or rail_damper()
+        self.params = dataclasses.replace(base, x0=0.0)
+        self.v_max = float(base.v_max if v_max is None else v_max)
+        if not (np.isfinite(eps) and eps > 0):
+            raise RailModelsError(f"eps must be a positive smoothing width; got {eps!r}")
+        if not (np.isfinite(self.v_max) and self.v_max > 0):
+            raise RailModelsError(f"v_max must be a positive voltage [V]; got {v_max!r}")
+        self.eps = float(eps)
+        self.Pm = self.lq.model.damper_displacement_map()
+        self.nx = self.B.shape[0]
+        if self.B.shape[1] != N_DAMPERS:
+            raise RailModelsError(f"the model must have {N_DAMPERS} slots; got {self.B.shape[1]}")
+        self.n_states = self.nx + 3 * N_DAMPERS
+        # constant blocks of the Jacobian (damper j's component c = y, z, u sits at nx + 4 c + j)
+        m = N_DAMPERS
+        self._BB, self._BBB = np.tile(self.B, 2), np.tile(self.B, 3)
+        self._PR, self._PPP, self._RRR = np.vstack([self.Pm, self.R]), np.tile(self.Pm, (3, 1)), np.tile(self.R, (3, 1))
+        c, a, j = np.meshgrid(np.arange(3), np.arange(3), np.arange(m), indexing="ij")
+        self._rows_s, self._cols_s = (self.nx + c * m + j).ravel(), (self.nx + a * m + j).ravel()
+
+    # -- state layout ------------------------------------------------------------------------------
+    def split(self, X: NDArray) -> tuple[NDArray, NDArray]:
+        """``(ξ (n, n_x), s (3, n, 4))`` with ``s = [y, z, u]`` per damper."""
+        nx = self.nx
+        return X[:, :nx], X[:, nx:].reshape(X.shape[0], 3, N_DAMPERS).transpose(1, 0, 2)
+
+    def _damper(self, X, U, jacobians: bool = False):
+        xi, s = self.split(X)
+        xs, xd = xi @ self.Pm.T, xi @ self.R.T
+        ds, F = rhs_and_force(s, xs, xd, U, self.params, self.eps)
+        if not jacobians:
+            return xi, ds, F
+        J_s, J_in = bouc_wen_jacobian(s, xs, xd, U, self.params, self.eps)
+        dF_ds, dF_din = mr_force_gradient(s, xs, xd, self.params)
+        return xi, ds, F, J_s, J_in, dF_ds, dF_din
+
+    def slot_forces(self, X: NDArray) -> NDArray:
+        """Forces ``F_s = −F`` (n, 4) [N] the slots push the bodies apart with, along states ``X``."""
+        return mr_slot_forces(self.lq.model, X, self.params, self.eps)
+
+    # -- NLP functions -----------------------------------------------------------------------------
+    def _rhs(self, X, U, P, d):
+        xi, ds, F = self._damper(X, U)
+        dxi = xi @ self._A(P).T - F @ self.B.T + d
+        return np.concatenate([dxi, ds.transpose(1, 0, 2).reshape(X.shape[0], -1)], axis=1)
+
+    def f(self, t, X, U, P):
+        return self._rhs(X, U, P, self._track_terms(t)[0])
+
+    def jac(self, t, X, U, P):
+        n, nx, N, m = X.shape[0], self.nx, self.n_states, N_DAMPERS
+        xi, _, _, J_s, J_in, dF_ds, dF_din = self._damper(X, U, jacobians=True)
+        fx = np.zeros((n, N, N))
+        # vehicle rows: A(p) ξ − B F(P ξ, R ξ, s)
+        fx[:, :nx, :nx] = self._A(P)[None] - (self._BB[None] * dF_din.transpose(1, 0, 2).reshape(n, 1, 2 * m)) @ self._PR
+        fx[:, :nx, nx:] = -self._BBB[None] * dF_ds.transpose(1, 0, 2).reshape(n, 1, 3 * m)
+        # damper rows: ∂s'/∂ξ = J_in[:, x] P + J_in[:, x'] R, and the 3×3 blocks of each damper
+        fx[:, nx:, :nx] = (J_in[:, 0].transpose(1, 0, 2).reshape(n, 3 * m, 1) * self._PPP[None]
+                           + J_in[:, 1].transpose(1, 0, 2).reshape(n, 3 * m, 1) * self._RRR[None])
+        fx[:, self._rows_s, self._cols_s] = J_s.transpose(2, 0, 1, 3).reshape(n, 9 * m)
+        fu = np.zeros((n, N, m))
+        j = np.arange(m)
+        fu[:, nx + 2 * m + j, j] = J_in[2, 2]
+        fp = np.zeros((n, N, len(self.plant)))
+        fp[:, :nx, :] = np.einsum("pij,nj->nip", self.dA, xi)
+        return fx, fu, fp
+
+    def _residual(self, t, X, P):
+        xi, Fs = X[:, :self.nx], self.slot_forces(X)
+        return xi, Fs, xi @ self._C(P).T + Fs @ self.D.T + self._e(t)
+
+    def L(self, t, X, U, P):
+        r = self._residual(t, X, P)[2]
+        return np.einsum("ni,ij,nj->n", r, self.W, r)
+
+    def L_grad(self, t, X, U, P):
+        xi, _, r = self._residual(t, X, P)
+        _, s = self.split(X)
+        dF_ds, dF_din = mr_force_gradient(s, xi @ self.Pm.T, xi @ self.R.T, self.params)
+        g = 2 * r @ self.W
+        gF = g @ self.D                                      # dL/dF_s; F_s = −F
+        Lxi = g @ self._C(P) - (gF * dF_din[0]) @ self.Pm - (gF * dF_din[1]) @ self.R
+        Ls = [-gF * dF_ds[c] for c in range(3)]
+        Lp = np.einsum("ni,pij,nj->np", g, self.dC, xi)
+        return np.concatenate([Lxi, *Ls], axis=1), np.zeros((X.shape[0], N_DAMPERS)), Lp
+
+    def problem(self) -> NLProblem:
+        N, m = self.n_states, N_DAMPERS
+        bounds: list[Any] = [("x0", np.zeros(N), np.zeros(N)), ("p", self.p_bounds[0], self.p_bounds[1]),
+                             ("u", [0.0] * m, [self.v_max] * m)]
+        return NLProblem(0.0, self.cfg.horizon, self.f, N, m, len(self.plant), jac=self.jac, L=self.L,
+                         L_grad=self.L_grad, bounds=bounds, name=f"{self.cfg.model}-mr-simultaneous")
+
+    # -- simulation ----------------------------------------------------------------------------------
+    def mesh(self, nt: int | None = None) -> NDArray:
+        return np.linspace(0.0, self.cfg.horizon, nt or self.cfg.nt)
+
+    def tr_simulate(self, t: NDArray, V: NDArray, P: NDArray | None = None, tol: float = 1e-12,
+                    max_newton: int = 50) -> NDArray:
+        """The TR recursion ``x_{k+1} = x_k + h/2 (f_k + f_{k+1})`` from rest for node voltages ``V (nt, 4)``:
+        the feasible point of the NLP defects for these controls (Newton per step)."""
+        P = np.ones(len(self.plant)) if P is None else np.asarray(P, dtype=float)
+        d = self._track_terms(t)[0]
+        X = np.zeros((t.size, self.n_states))
+        fk = self._rhs(X[:1], V[:1], P, d[:1])[0]
+        for k in range(t.size - 1):
+            X[k + 1] = self._tr_step(X[k], fk, t[k + 1] - t[k], t[k + 1:k + 2], V[k + 1:k + 2], P, d[k + 1:k + 2],
+                                     tol, max_newton)
+            fk = self._rhs(X[k + 1][None], V[k + 1:k + 2], P, d[k + 1:k + 2])[0]
+        return X
+
+    def _tr_step(self, x0, f0, h, t1, v1, P, d1, tol, max_newton):
+        """Newton with backtracking on ``|G|`` for ``G(x) = x − x0 − h/2 (f0 + f(x)) = 0`` (plain Newton can
+        cycle across the kinks that the small ``eps`` leaves in ``z'``)."""
+        base = x0 + h / 2 * f0
+        I = np.eye(self.n_states)
+
+        def residual(x):
+            return x - base - h / 2 * self._rhs(x[None], v1, P, d1)[0]
+
+        x = x0 + h * f0
+        G = residual(x)
+        for _ in range(max_newton):
+            dx = np.linalg.solve(I - h / 2 * self.jac(t1, x[None], v1, P)[0][0], G)
+            step, g0 = 1.0, np.linalg.norm(G)
+            while True:
+                x_new = x - step * dx
+                G_new = residual(x_new)
+                if np.linalg.norm(G_new) <= (1 - 1e-4 * step) * g0 or step < 1e-6:
+                    break
+                step /= 2
+            x, G = x_new, G_new
+            if np.all(np.abs(step * dx) <= tol * (1.0 + np.abs(x))):
+                return x
+        raise RailModelsError(f"the TR step at t={t1[0]:.4g} s must converge in {max_newton} Newton iterations; "
+                              f"it did not (refine the mesh)")
+
+    def index(self, t: NDArray, X: NDArray, P: NDArray | None = None) -> float:
+        """The composite-trapezoid index ``∫ rᵀ W r`` over the nodes ``t``."""
+        P = np.ones(len(self.plant)) if P is None else np.asarray(P, dtype=float)
+        return float(trapezoid(self.L(t, X, None, P), t))
+
+    def simulate(self, t_nodes: NDArray, V: NDArray, P: NDArray, t_eval: NDArray, rtol: float = 1e-10,
+                 eps: float | None = None):
+        """Radau integration of the vehicle + damper ODE from rest for the voltage linear between the nodes.
+
+        ``eps`` (default the NLP's) smooths ``|·|``; ``eps = 0`` integrates the exact Spencer model.
+        Returns the scipy result (``.y`` of shape (n_states, t_eval.size))."""
+        case = self if eps is None or eps == self.eps else self.with_eps(eps)
+        return case._radau(t_nodes, V, P, t_eval, rtol)
+
+    def _radau(self, t_nodes, V, P, t_eval, rtol):
+        model, track = self.lq.model, self.lq.track
+        P = np.asarray(P, dtype=float)
+
+        def volts(tt):
+            return np.array([np.interp(tt, t_nodes, V[:, j]) for j in range(N_DAMPERS)])[None]
+
+        def d(tt):
+            return model.state_disturbance(track, np.array([tt]))
+
+        def rhs(tt, x):
+            return self._rhs(x[None], volts(tt), P, d(tt))[0]
+
+        def jac(tt, x):
+            return self.jac(np.array([tt]), x[None], volts(tt), P)[0][0]
+
+        scale = np.concatenate([np.full(self.nx, 1e-3), np.full(2 * N_DAMPERS, 1e-3), np.full(N_DAMPERS, 1.0)])
+        sol = solve_ivp(rhs, (t_nodes[0], t_nodes[-1]), np.zeros(self.n_states), method="Radau", jac=jac,
+                        t_eval=t_eval, rtol=rtol, atol=rtol * scale, first_step=1e-6)
+        if not sol.success:
+            raise RailModelsError(f"the forward simulation must succeed; got {sol.message!r}")
+        return sol
+
+    def forward_check(self, sol: dtqp.Solution, rtol: float = 1e-10, refine: int = 20,
+                      eps: float | None = None) -> dict[str, float]:
+        """Compare an NLP solution with the Radau simulation of its voltage (linear between nodes).
+
+        Returns relative errors (max-norm over the nodes, divided by the max of the simulated quantity) of
+        the vehicle states, the slot forces, the Bouc–Wen ``z``, and of the index, the simulated index taken
+        by the trapezoid rule on a ``refine``× finer grid (the NLP's own quadrature error is included)."""
+        t = sol.t
+        fine = np.linspace(t[0], t[-1], refine * (t.size - 1) + 1)
+        case = self if eps is None or eps == self.eps else self.with_eps(eps)
+        res = case._radau(t, sol.U, sol.P, fine, rtol)
+        Xf = res.y.T
+        Xn = Xf[::refine]
+        xi_n, s_n = self.split(sol.X)
+        xi_s, s_s = self.split(Xn)
+        Fn, Fs = self.slot_forces(sol.X), case.slot_forces(Xn)
+        J_sim = float(trapezoid(case.L(fine, Xf, None, sol.P), fine))
+
+        def rel(a, b):
+            return float(np.max(np.abs(a - b)) / max(np.max(np.abs(b)), 1e-300))
+
+        return {"states": rel(xi_n, xi_s), "forces": rel(Fn, Fs), "z": rel(s_n[1], s_s[1]),
+                "index": abs(float(sol.objective) - J_sim) / J_sim, "index_nlp": float(sol.objective),
+                "index_sim": J_sim, "nt": int(t.size), "h": float(t[1] - t[0])}
+
+    def with_eps(self, eps: float) -> MRCase:
+        """The same case with another smoothing width (``eps = 0``: the exact model, simulation only)."""
+        other = object.__new__(MRCase)
+        other.__dict__.update(self.__dict__)
+        other.eps = float(eps)
+        other._cache = {}
+        return other
+
+    # -- solve ------------------------------------------------------------------------------------------
+    def initial_guess(self, t: NDArray | None = None) -> tuple[NDArray, NDArray, NDArray, float]:
+        """``(X, V, P, v)``: the feasible TR trajectory at the best constant voltage ``v`` of
+        ``GUESS_FRACTIONS × V_max`` on the reference plant."""
+        t = self.mesh() if t is None else t
+        best = None
+        for frac in GUESS_FRACTIONS:
+            V = np.full((t.size, N_DAMPERS), frac * self.v_max)
+            X = self.tr_simulate(t, V)
+            J = self.index(t, X)
+            if best is None or J < best[0]:
+                best = (J, X, V, frac * self.v_max)
+        _, X, V, v = best
+        return X, V, np.ones(len(self.plant)), v
+
+    def solve(self, guess: tuple[NDArray, NDArray, NDArray] | dtqp.Solution | None = None, verbose: int = 0,
+              max_iter: int = 500, method: str | None = None, tol: float = 1e-8) -> dtqp.Solution:
+        """Solve the MR NLP from ``guess`` (default :meth:`initial_guess`, which starts at the reference plant)."""
+        if guess is None:
+            X, V, P, _ = self.initial_guess()
+            guess = (X, V, P)
+        X0 = guess.X if isinstance(guess, dtqp.Solution) else guess[0]
+        x_scale = np.maximum(np.max(np.abs(X0), axis=0), 1e-6)
+        x_scale[self.nx + 2 * N_DAMPERS:] = self.v_max
+        scaling = dtqp.Scaling(x=x_scale, u=np.full(N_DAMPERS, self.v_max), p=1.0)
+        method = method or default_nlp_method()
+        # the start is feasible and a good design: a small first barrier parameter keeps IPOPT near it
+        # (33 instead of 55 iterations on the nt = 21 test case, same optimum)
+        native = {"mu_init": 1e-3} if method == "ipopt" else {}
+        return solve_nlp(self.problem(), nt=self.cfg.nt, defects="TR", quadrature="CTR", initial_guess=guess,
+                         scaling=scaling, method=method,
+                         options={"max_iter": max_iter, "tol": tol, "native": native}, verbose=verbose)
+
+
+def run_mr(name: str, cfg: StudyConfig, plant: Sequence[str], theta_ref: Sequence[float], verbose: int = 0,
+           check: bool = False, **options: Any) -> CaseResult:
+    """Build and solve one MR case from the reference plant; a :class:`~railmodels.studies.CaseResult` with
+    ``extra`` holding the kind ``"mr"``, ``v_max``, ``eps``, the constant voltage of the initial guess and
+    its index, and (``check=True``) the forward-simulation errors of :meth:`MRCase.forward_check`."""
+    start = time.perf_counter()
+    case = MRCase(cfg, plant, theta_ref)
+    X, V, P, v0 = case.initial_guess()
+    J0 = case.index(case.mesh(), X)
+    sol = case.solve((X, V, P), verbose=verbose, **options)
+    elapsed = time.perf_counter() - start
+    ok = sol.P.size and np.all(np.isfinite(sol.P))
+    theta = sol.P * case.theta_ref if ok else case.theta_ref * np.nan
+    extra: dict[str, Any] = {"kind": "mr", "v_max": case.v_max, "eps": case.eps, "guess_voltage": v0,
+                             "guess_objective": J0, "nlp_message": sol.message,
+                             "kkt_primal": sol.certificate.primal_residual if sol.certificate else None}
+    if check and sol.status.is_optimal:
+        extra["forward_check"] = case.forward_check(sol)
+    return CaseResult(name, float(sol.objective), dict(zip(case.plant, map(float, theta))), sol.status.value,
+                      elapsed, None, sol, extra)
+
+
+def mr_slot_forces(model: LateralModel, X: NDArray, params: MRDamperParameters | None = None,
+                   eps: float = EPS) -> NDArray:
+    """Slot forces ``F_s = −F`` (nt, 4) [N] along MR states ``X = [ξ; y; z; u]`` (for the Fig. 4.10 damper
+    forces); ``params`` default :func:`~railmodels.mr_damper.rail_damper`, the damper of :class:`MRCase`."""
+    params = dataclasses.replace(params or rail_damper(), x0=0.0)
+    nx = model.n_states
+    xi, s = X[:, :nx], X[:, nx:].reshape(X.shape[0], 3, N_DAMPERS).transpose(1, 0, 2)
+    return -rhs_and_force(s, xi @ model.damper_displacement_map().T, xi @ model.damper_velocity_map().T, s[2],
+                          params, eps)[1]
+
+
+def mr_secondary_case(cfg: StudyConfig | None = None, verbose: int = 0) -> CaseResult:
+    """S3 alone (Table 4.3: 17-DOF car, plant ``k_sx, k_sy, k_sz`` from the thesis reference)."""
+    cfg = cfg or StudyConfig()
+    return plant_study(cfg, SECONDARY, [THESIS_REFERENCE_SECONDARY[n] for n in SECONDARY], {"mr": "S3"},
+                       verbose=verbose)["S3"]
+
+
+def mr_primary_case(cfg: StudyConfig | None = None, verbose: int = 0) -> CaseResult:
+    """G3 (``cfg.model = "17dof"``, Table 4.2) or P3 (``"7dof"``, Table 4.1) alone: plant ``k_px, k_py`` from
+    the vehicle's own values (as :mod:`railmodels.tables_cli`, which runs them with the other cases)."""
+    cfg = cfg or StudyConfig()
+    name = "G3" if cfg.model == "17dof" else "P3"
+    suspension = cfg.vehicle_model("active").vehicle.suspension
+    theta_ref = [float(getattr(suspension, n)) for n in PRIMARY]
+    return plant_study(cfg, PRIMARY, theta_ref, {"mr": name}, verbose=verbose)[name]
