@@ -1,0 +1,83 @@
+"""Nested S1 co-design (17-DOF car, plant k_sx, k_sy, k_sz): exact envelope gradients vs finite differences
+vs the simultaneous NLP, in one run.
+
+    python benchmarks/bench_codesign.py                 # the study mesh (nt = 101) and nt = 1000, T = 1 s
+    python benchmarks/bench_codesign.py --nt 101 --no-nlp
+
+For each mesh: the nested study with ``gradient="exact"`` (L-BFGS-B over log θ, one certified QP per candidate,
+the gradient from the QP multipliers), the same with ``gradient="fd"`` (scipy's forward differences of the
+inner optimal value: one extra QP per plant variable and iterate), and the simultaneous NLP
+(:mod:`railmodels.simultaneous`, IPOPT when cyipopt is installed, started from the S4 trajectories). Printed:
+outer iterations, inner solves, wall time, the objective reached, and each time's ratio to the exact-gradient
+run. Issue 4's targets: exact ≥ 5x faster than fd; exact well under a minute at nt = 1000.
+"""
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+import dtqp
+from railmodels.simultaneous import SimultaneousCase, default_nlp_method
+from railmodels.studies import SECONDARY, STIFFNESS_BOUNDS, LQCase, StudyConfig
+from railmodels.vehicles import THESIS_REFERENCE_SECONDARY
+
+THETA_REF = [THESIS_REFERENCE_SECONDARY[n] for n in SECONDARY]
+
+
+def nested(cfg: StudyConfig, gradient: str) -> dict:
+    start = time.perf_counter()
+    result = dtqp.codesign.nested_codesign(
+        LQCase(cfg, "active", SECONDARY), THETA_REF, [STIFFNESS_BOUNDS] * 3, names=list(SECONDARY), log_scale=True,
+        gradient=gradient, transcription={"nt": cfg.nt, "defects": "TR", "quadrature": "CTR"},
+        solve_options={"solver": cfg.solver})
+    elapsed = time.perf_counter() - start
+    inner = [h.time for h in result.history if not h.cached]
+    return {"case": f"nested, gradient={gradient}", "time": elapsed, "objective": result.objective,
+            "outer_iterations": int(getattr(result.outer, "nit", -1)), "inner_solves": result.n_inner_solves,
+            "inner_time": float(np.sum(inner)), "status": result.status.value, "plant": result.plant()}
+
+
+def simultaneous(cfg: StudyConfig) -> dict:
+    start = time.perf_counter()
+    problem, _ = LQCase(cfg, "active", SECONDARY)(THETA_REF)
+    guess = dtqp.solve(problem, nt=cfg.nt, defects="TR", quadrature="CTR", solver=cfg.solver)
+    case = SimultaneousCase(cfg, SECONDARY, THETA_REF, STIFFNESS_BOUNDS, "active")
+    sol = case.solve(guess)
+    elapsed = time.perf_counter() - start
+    iters = sol.info.get("iterations", sol.info.get("nit", -1)) if isinstance(sol.info, dict) else -1
+    return {"case": f"simultaneous NLP ({default_nlp_method()})", "time": elapsed, "objective": float(sol.objective),
+            "outer_iterations": int(iters) if iters is not None else -1, "inner_solves": 0, "inner_time": 0.0,
+            "status": sol.status.value,
+            "plant": dict(zip(SECONDARY, (sol.P * np.asarray(THETA_REF)).tolist()))}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--nt", type=int, nargs="+", default=[101, 1000])
+    parser.add_argument("--horizon", type=float, default=1.0)
+    parser.add_argument("--solver", default=None, help="inner QP backend (default: dtqp's choice)")
+    parser.add_argument("--no-nlp", action="store_true", help="skip the simultaneous NLP")
+    args = parser.parse_args()
+    # warm-up (imports, first factorizations) outside the timings
+    nested(StudyConfig(nt=21, horizon=0.2, solver=args.solver), "exact")
+    for nt in args.nt:
+        cfg = StudyConfig(nt=nt, horizon=args.horizon, solver=args.solver)
+        rows = [nested(cfg, "exact"), nested(cfg, "fd")]
+        if not args.no_nlp:
+            rows.append(simultaneous(cfg))
+        base = rows[0]["time"]
+        print(f"\nnested S1, 17-DOF car at {cfg.v:g} m/s, periodic track, T = {cfg.horizon:g} s, nt = {nt} (TR/CTR)")
+        print(f"{'case':36s} {'outer it':>8s} {'inner QPs':>9s} {'inner [s]':>9s} {'total [s]':>9s} {'ratio':>7s} "
+              f"{'objective':>14s}  {'status':s}")
+        for r in rows:
+            print(f"{r['case']:36s} {r['outer_iterations']:8d} {r['inner_solves']:9d} {r['inner_time']:9.2f} "
+                  f"{r['time']:9.2f} {r['time'] / base:7.2f} {r['objective']:14.8e}  {r['status']}")
+        for r in rows[1:]:
+            print(f"  {r['case']} / exact: {r['time'] / base:.2f}x; objective difference "
+                  f"{(r['objective'] - rows[0]['objective']) / abs(rows[0]['objective']):+.2e} relative")
+
+
+if __name__ == "__main__":
+    main()
