@@ -139,3 +139,24 @@ def test_ps_mi_certifies_a_cross_term_and_rejects_a_bad_nt():
     assert sol.objective == pytest.approx(-1 / 6, abs=1e-12)
     with pytest.raises(dtqp.ValidationError, match=r"nt must be 1 \+ 4·\(number of intervals\) for the LGL-MI"):
         dtqp.solve(prob, nt=12, defects="PS-MI")
+
+
+def _spring(k):
+    return dtqp.LQProblem(0, 2, A=[[0, 1], [-k, -0.4]], B=[[0], [1]],
+                          lagrange=[("x", "x", np.diag([10.0, 1.0])), ("u", "u", [[0.1]])],
+                          mayer=[("xf", "xf", np.eye(2))], bounds=[("x0", [0.1, 0], [0.1, 0]), ("u", [-0.3], [0.3])])
+
+
+@pytest.mark.parametrize("defects, nt", [("PS", 16), ("PS-MI", 17), ("FO", 41)])
+def test_envelope_gradient_and_orderings_for_the_new_methods(defects, nt):
+    """Complex-step envelope gradients (active input bound) against central differences; both orderings agree."""
+    tr = dtqp.transcribe(_spring(1.0), nt=nt, defects=defects)
+    sol = dtqp.solve(tr)
+    assert sol.certificate.certified
+    grad = dtqp.objective_gradient(tr, sol, [dtqp.ProblemDerivative(A=[[0, 0], [-1, 0]])])[0]
+    step = 1e-6
+    fd = (dtqp.solve(_spring(1 + step), nt=nt, defects=defects).objective
+          - dtqp.solve(_spring(1 - step), nt=nt, defects=defects).objective) / (2 * step)
+    assert grad == pytest.approx(fd, rel=1e-5)
+    interleaved = dtqp.solve(_spring(1.0), nt=nt, defects=defects, ordering="interleaved")
+    assert interleaved.objective == pytest.approx(sol.objective, rel=1e-9)
