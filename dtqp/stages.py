@@ -230,6 +230,7 @@ class StageMap:
         self.c0t_sel, self.c0t_flat = o_sel[s0t], t_index[s0t] * dims.n0 + o_pos[s0t]
         s0i = ~is_final_row
         self.c0i_sel, self.c0i_flat = o_sel[s0i], i_index[s0i] * dims.n0 + o_pos[s0i]
+        del rows, cols, in_def, d_sel  # per-entry temporaries: free them before the Hessian's (peak memory)
 
         # Hessian: L (w_k x w_k) and Cx (w_k x x_{k+1}) ------------------------------------------------
         hr, hc = _entries(qp.H)
@@ -250,6 +251,7 @@ class StageMap:
         self.L_flat = (interval[plain] * dims.nw + pr[plain]) * dims.nw + pc[plain]
         self.Cx_sel = np.flatnonzero(to_x)
         self.Cx_flat = (interval[to_x] * dims.nw + pr[to_x]) * nx + comp[hc[to_x]]
+        del hr, hc, interval, base, pr, nr, okr, pc, nc, okc, ok, keep, to_x, plain
         # linear term f: every variable in its own stage, against the constant 1
         fi = np.arange(n)
         f_interval = np.where(level == big, N, level // 2)
