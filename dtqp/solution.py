@@ -28,7 +28,8 @@ class Multipliers:
     ----------
     defects : ``(n_points − 1, n_states)`` defect multipliers ``ν`` (costate estimate ``−ν``); one row per
         collocation node for ``PS`` (``n_points``) and ``PS-MI`` (``m`` per interval), whose costate estimate
-        at a node is ``−ν / w`` with ``w`` the quadrature weight there.
+        at node ``j`` is ``−ν_j / w_j`` with ``w_j`` the Gauss–Lobatto weight on ``[−1, 1]`` (the physical
+        weight divided by half the horizon or interval).
     equality, inequality : ``{group name: multipliers}`` for ``"fixed"`` (variables with ``lb = ub``) and the
         problem's ``equality[i]`` / ``inequality[i]`` constraints (path constraints ``(n_points, m)``).
     bounds : ``(n,)`` bound multipliers ``μ`` on the decision vector (``> 0`` at active upper bounds).

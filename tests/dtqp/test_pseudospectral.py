@@ -160,3 +160,11 @@ def test_envelope_gradient_and_orderings_for_the_new_methods(defects, nt):
     assert grad == pytest.approx(fd, rel=1e-5)
     interleaved = dtqp.solve(_spring(1.0), nt=nt, defects=defects, ordering="interleaved")
     assert interleaved.objective == pytest.approx(sol.objective, rel=1e-9)
+
+
+def test_ps_costates_from_the_defect_multipliers(peer_case_dir):
+    """lqr-scalar: H = 11u² + x² + λ(−x + u) gives λ = −22u; PS/LGL: λ_j = −ν_j / w_j (weights on [−1, 1])."""
+    problem = dtqp.load_problem(peer_case_dir / "lqr-scalar.json")
+    sol = dtqp.solve(problem, nt=12, defects="PS")
+    costate = -sol.multipliers.defects[:, 0] / dtqp.mesh.lgl_weights(12)
+    np.testing.assert_allclose(costate, -22 * sol.U[:, 0], rtol=1e-9)
