@@ -68,6 +68,20 @@ def test_interior_point_constraint():
     np.testing.assert_allclose(sol.phases[1].U, -1.0, atol=1e-10)
 
 
+def test_phases_of_different_dimensions_and_methods():
+    """x' = u to x(1) = a, then a double integrator (a, 0) → (1, 0) in 1 s: J = a² + 12 (1 − a)², min 12/13."""
+    second = dtqp.LQProblem(1, 2, A=[[0, 1], [0, 0]], B=[[0], [1]], lagrange=[("u", "u", [[1.0]])],
+                            bounds=[("x0", [None, 0], [None, 0]), ("xf", [1, 0], [1, 0])])
+    link = _link(0, [("xf", [[-1.0]])], [("x0", [[1.0, 0.0]])], [0.0])
+    problem = MultiphaseProblem([Phase(_integrator(0, 1, [("x0", [0], [0])]), nt=5, defects="TR"),
+                                 Phase(second, nt=9, defects="HS")], [link])
+    sol = dtqp.solve(problem)
+    assert sol.certificate.certified and sol.objective == pytest.approx(12 / 13, abs=1e-12)
+    assert sol.X.shape == (0, 0) and sol.multipliers.defects.shape == (0, 0)  # no concatenated view
+    assert sol.phases[0].X[-1, 0] == pytest.approx(12 / 13, abs=1e-12) and sol.phases[1].X.shape == (9, 2)
+    assert sol.method["defects"] == "trapezoidal | hermite-simpson"
+
+
 def _split(problem, cut):
     """The problem on [t0, cut] and [cut, tf], its initial bounds in the first, final ones in the second."""
     first = problem.replace(tf=cut, bounds=[b for b in problem.bounds if b.var not in ("xf", "uf")],
