@@ -45,7 +45,18 @@ rows on ``σ``: one small symmetric saddle system in ``(σ, ν_t, ν_i)``. **For
 **Multipliers** (the :mod:`dtqp.qp` convention, so co-design gradients work unchanged): the boundary-row
 multipliers are ``ν``; the defect multipliers ``y_k`` (costates) follow from stationarity in the states,
 ``E1_{j-1}ᵀ y_{j-1} = -(g_{x_j} + Ew_{j,x}ᵀ y_j)``, ``g = H z + f``, for ``j = N, …, 1`` (with the final
-boundary rows at ``j = N``).
+boundary rows at ``j = N``), run as ``ȳ_j = X_{j,x}ᵀ ȳ_{j+1} - g_{x_j}`` for ``ȳ_j = E1_{j-1}ᵀ y_{j-1}`` and
+one solve with each distinct ``E1`` at the end (an equidistant mesh has a handful: ``E1`` is inverted once per
+distinct block, found by a fingerprint of its bits).
+
+Variables that appear nowhere in the QP (``u_N`` under left-Euler quadrature) get the cost ``½ z_i²``, which
+changes nothing else and picks ``z_i = 0``, as the regularized KKT solve does. The sweep runs with
+single-threaded BLAS (``threadpoolctl``, when installed): its products are ~40x40.
+
+Measured (``benchmarks/bench_riccati.py``, 34 states, 4 inputs, TR): a warm solve takes ~65 µs per stage on
+this 2-core machine, 7-12x faster than the ``kkt`` backend and the bare sparse LDLᵀ of the same KKT matrix and
+40-80x faster than cvxpy + Clarabel, with time and memory linear in ``N``; the first solve on a pattern also
+builds the stage map (~4x a warm solve).
 
 **Inequalities.** Bounds and inequality rows are first ignored. If the equality-constrained optimum satisfies
 them (relative violation ``≤ tol`` on the QP given), it is optimal with zero inequality multipliers and is
