@@ -56,6 +56,10 @@ class Scaling:
                                             (shift, getattr(self, f"{var}_shift"), False)):
                 if value is None:
                     continue
+                if index_list[0].size == 0:
+                    raise ValidationError(f"scaling.{var}{'' if positive else '_shift'} needs {var} variables to "
+                                          f"scale; got a problem without them (or a multiphase problem whose "
+                                          f"phases differ in the dimension of {var})")
                 vec = np.broadcast_to(np.asarray(value, dtype=float).reshape(-1), (n_comp,)) \
                     if np.size(value) in (1, n_comp) else None
                 if vec is None:

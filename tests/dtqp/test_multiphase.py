@@ -80,6 +80,10 @@ def test_phases_of_different_dimensions_and_methods():
     assert sol.X.shape == (0, 0) and sol.multipliers.defects.shape == (0, 0)  # no concatenated view
     assert sol.phases[0].X[-1, 0] == pytest.approx(12 / 13, abs=1e-12) and sol.phases[1].X.shape == (9, 2)
     assert sol.method["defects"] == "trapezoidal | hermite-simpson"
+    with pytest.raises(dtqp.ValidationError, match="scaling.x needs x variables to scale; got a problem without"):
+        dtqp.solve(problem, scaling=dtqp.Scaling(x=2.0))
+    scaled = dtqp.solve(problem, scaling=dtqp.Scaling(u=2.0))  # equal control dimensions: scaled as one block
+    assert scaled.objective == pytest.approx(12 / 13, abs=1e-12)
 
 
 def _split(problem, cut):
