@@ -156,6 +156,20 @@ def barycentric_weights(tau: NDArray[np.float64]) -> NDArray[np.float64]:
     return sign * np.exp(log_w - np.max(log_w))
 
 
+def barycentric_interpolate(nodes: NDArray[np.float64], values: NDArray, x: NDArray[np.float64]) -> NDArray:
+    """The interpolating polynomial of ``(nodes, values)`` (``values`` ``(n, k)``) at ``x``, in the second
+    barycentric form (exact at the nodes)."""
+    w = barycentric_weights(nodes)
+    diff = x[:, None] - nodes[None, :]
+    hit = diff == 0
+    diff[hit] = 1.0
+    c = w[None, :] / diff
+    out = (c @ values) / np.sum(c, axis=1)[:, None]
+    rows, cols = np.nonzero(hit)
+    out[rows] = values[cols]
+    return out
+
+
 def differentiation_matrix(tau: NDArray[np.float64]) -> NDArray[np.float64]:
     """The Lagrange-interpolation differentiation matrix of distinct nodes: ``(D v)_i = p'(τ_i)`` for the
     polynomial ``p`` of degree ``n - 1`` through ``(τ_j, v_j)``.

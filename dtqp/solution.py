@@ -18,6 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 from .backends.base import Status
 from .certificate import Certificate, Convexity
 from .errors import ValidationError
+from .mesh import barycentric_interpolate, lgl_intervals
 
 
 @dataclass(frozen=True)
@@ -79,13 +80,35 @@ class Solution:
     def tm(self) -> NDArray:
         return 0.5 * (self.t[1:] + self.t[:-1])
 
-    def interpolate(self, t: ArrayLike) -> tuple[NDArray, NDArray]:
-        """States and controls at times ``t`` by piecewise-linear interpolation of the node values."""
+    def interpolate(self, t: ArrayLike, kind: str = "linear") -> tuple[NDArray, NDArray]:
+        """States and controls at times ``t``.
+
+        ``kind="linear"``: piecewise-linear interpolation of the node values; ``"polynomial"`` (``PS`` and
+        ``PS-MI`` solutions): the method's own interpolating polynomials, through all nodes (PS) or through the
+        nodes of each LGL interval (PS-MI), evaluated in barycentric form.
+        """
         t = np.atleast_1d(np.asarray(t, dtype=float))
         if np.any(t < self.t[0] - 1e-12) or np.any(t > self.t[-1] + 1e-12):
             raise ValidationError(f"t must lie in [{self.t[0]:g}, {self.t[-1]:g}]; got [{t.min():g}, {t.max():g}]")
-        X = np.column_stack([np.interp(t, self.t, c) for c in self.X.T]) if self.X.size else np.zeros((t.size, 0))
-        U = np.column_stack([np.interp(t, self.t, c) for c in self.U.T]) if self.U.size else np.zeros((t.size, 0))
+        if kind == "linear":
+            X = np.column_stack([np.interp(t, self.t, c) for c in self.X.T]) if self.X.size else np.zeros((t.size, 0))
+            U = np.column_stack([np.interp(t, self.t, c) for c in self.U.T]) if self.U.size else np.zeros((t.size, 0))
+            return X, U
+        defects = self.method.get("defects")
+        if kind != "polynomial" or defects not in ("pseudospectral", "multi-interval-pseudospectral"):
+            raise ValidationError(f"kind must be 'linear', or 'polynomial' for PS and PS-MI solutions; got {kind!r} "
+                                  f"for defects {defects!r}")
+        if defects == "pseudospectral":
+            intervals = np.arange(self.t.size)[None, :]
+        else:
+            intervals = lgl_intervals(self.t, "kind='polynomial'")
+        ends = self.t[intervals[:, -1]]
+        which = np.minimum(np.searchsorted(ends, t), intervals.shape[0] - 1)
+        X, U = np.zeros((t.size, self.X.shape[1])), np.zeros((t.size, self.U.shape[1]))
+        for j in np.unique(which):
+            sel, nodes = which == j, intervals[j]
+            X[sel] = barycentric_interpolate(self.t[nodes], self.X[nodes], t[sel])
+            U[sel] = barycentric_interpolate(self.t[nodes], self.U[nodes], t[sel])
         return X, U
 
     def summary(self) -> str:

@@ -168,3 +168,19 @@ def test_ps_costates_from_the_defect_multipliers(peer_case_dir):
     sol = dtqp.solve(problem, nt=12, defects="PS")
     costate = -sol.multipliers.defects[:, 0] / dtqp.mesh.lgl_weights(12)
     np.testing.assert_allclose(costate, -22 * sol.U[:, 0], rtol=1e-9)
+
+
+@pytest.mark.parametrize("defects, nt, tol", [("PS", 16, 1e-12), ("PS-MI", 17, 1e-6)])
+def test_polynomial_interpolation_of_ps_solutions(peer_case_dir, defects, nt, tol):
+    """lqr-scalar's closed-form x(t) = Re(c3 cosh((c2 + c1 t)/√r)) between the nodes."""
+    problem = dtqp.load_problem(peer_case_dir / "lqr-scalar.json")
+    c = problem.metadata["reference"]["solution"]
+    c2, c3 = complex(*c["c2"]), complex(*c["c3"])
+    t = np.linspace(0, 1, 101)
+    exact = np.real(c3 * np.cosh((c2 + c["c1"] * t) / np.sqrt(11.0)))
+    sol = dtqp.solve(problem, nt=nt, defects=defects)
+    X, U = sol.interpolate(t, kind="polynomial")
+    assert np.max(np.abs(X[:, 0] - exact)) < tol < np.max(np.abs(sol.interpolate(t)[0][:, 0] - exact))
+    assert U.shape == (101, 1)
+    with pytest.raises(dtqp.ValidationError, match="kind must be 'linear', or 'polynomial' for PS and PS-MI"):
+        dtqp.solve(problem, nt=11).interpolate(t, kind="polynomial")
