@@ -266,6 +266,15 @@ class Pseudospectral(DefectMethod):
     def default_quadrature(self, mesh: str) -> str | None:
         return self.mesh_quadrature.get(mesh)
 
+    def check(self, problem: LQProblem) -> None:
+        B = problem.B
+        if problem.n_controls == 0 or (B.is_constant and not np.any(B.value)):
+            raise ValidationError(
+                f"defects {self.aliases[0]!r} collocate the dynamics at every node, which over-determines the "
+                "states unless controls enter them (a polynomial of degree n - 1 cannot meet x' = A x + G p + d "
+                f"at n nodes); got n_controls = {problem.n_controls}{' and B = 0' if problem.n_controls else ''} "
+                "(use HS or TR)")
+
     def determined_states(self, layout: Layout, t: NDArray[np.float64]
                           ) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
         """``x_1 … x_N`` by the rows of nodes ``1 … N``: ``D[1:, 1:]`` is nonsingular (a polynomial of degree
@@ -290,7 +299,7 @@ class Pseudospectral(DefectMethod):
         return aff
 
 
-class MultiIntervalPseudospectral(DefectMethod):
+class MultiIntervalPseudospectral(Pseudospectral):
     r"""``PS`` on every interval of a composite LGL mesh: ``D_m X_j - h_j/2 · F(X_j, U_j, p) = 0`` at the ``m``
     nodes of interval ``j`` (``D_m`` the LGL differentiation matrix of ``m`` nodes).
 

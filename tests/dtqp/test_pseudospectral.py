@@ -184,3 +184,10 @@ def test_polynomial_interpolation_of_ps_solutions(peer_case_dir, defects, nt, to
     assert U.shape == (101, 1)
     with pytest.raises(dtqp.ValidationError, match="kind must be 'linear', or 'polynomial' for PS and PS-MI"):
         dtqp.solve(problem, nt=11).interpolate(t, kind="polynomial")
+
+
+@pytest.mark.parametrize("defects", ["PS", "PS-MI"])
+def test_collocation_without_controls_is_rejected(peer_case_dir, defects):
+    problem = dtqp.load_problem(peer_case_dir / "dt-qp-3.json")  # nu = 0: x' = p + d(t)
+    with pytest.raises(dtqp.ValidationError, match=f"defects '{defects}' collocate the dynamics at every node"):
+        dtqp.transcribe(problem, nt=9, defects=defects)
