@@ -86,6 +86,20 @@ def test_phases_of_different_dimensions_and_methods():
     assert scaled.objective == pytest.approx(12 / 13, abs=1e-12)
 
 
+@pytest.mark.parametrize("defects, tol", [("TR", 1e-4), ("PS", 1e-12)])
+def test_multiphase_convex_only_on_the_feasible_subspace(defects, tol):
+    """∫ x u + u² over two linked phases of x' = u, x(0) = 1: indefinite stage blocks, reduced Hessian of the
+    stacked QP convex; J = (x(2)² − 1)/2 + (x(2) − 1)²/2 is least at x(2) = 1/2, J = −1/4."""
+    def phase(t0, tf, bounds):
+        return dtqp.LQProblem(t0, tf, A=[[0.0]], B=[[1.0]], lagrange=[("x", "u", [[1.0]]), ("u", "u", [[1.0]])],
+                              bounds=bounds)
+    link = _link(0, [("xf", [[-1.0]])], [("x0", [[1.0]])], [0.0])
+    sol = dtqp.solve(MultiphaseProblem([phase(0, 1, [("x0", [1], [1])]), phase(1, 2, [])], [link]), nt=9,
+                     defects=defects)
+    assert sol.certificate.convexity.method.startswith("reduced Hessian") and sol.certificate.certified
+    assert sol.objective == pytest.approx(-0.25, abs=tol)
+
+
 def _split(problem, cut):
     """The problem on [t0, cut] and [cut, tf], its initial bounds in the first, final ones in the second."""
     first = problem.replace(tf=cut, bounds=[b for b in problem.bounds if b.var not in ("xf", "uf")],
