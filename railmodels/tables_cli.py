@@ -69,10 +69,15 @@ def reference_primary(cfg: StudyConfig) -> list[float]:
     return [float(getattr(suspension, name)) for name in PRIMARY]
 
 
-def primary_table(cfg: StudyConfig, nlp: bool = True, verbose: int = 0) -> dict[str, CaseResult]:
-    """The Table 4.1 (``cfg.model == "7dof"``) or 4.2 (``"17dof"``) cases, from the vehicle's primary plant."""
-    spec = TABLES[cfg.model]
-    return plant_study(cfg, PRIMARY, reference_primary(cfg), spec.labels(), nlp=nlp, verbose=verbose)
+def primary_table(cfg: StudyConfig, nlp: bool = True, mr: bool = True, verbose: int = 0) -> dict[str, CaseResult]:
+    """The Table 4.1 (``cfg.model == "7dof"``) or 4.2 (``"17dof"``) cases, from the vehicle's primary plant.
+
+    ``nlp=False`` skips the simultaneous NLPs (P1/G1 simultaneous, P2/G2, P3/G3); ``mr=False`` only the MR one.
+    """
+    labels = TABLES[cfg.model].labels()
+    if not mr:
+        labels.pop("mr")
+    return plant_study(cfg, PRIMARY, reference_primary(cfg), labels, nlp=nlp, verbose=verbose)
 
 
 def write_table_figures(cfg: StudyConfig, spec: TableSpec, cases: dict[str, CaseResult], out: Path) -> list[str]:
@@ -102,6 +107,11 @@ def write_table_figures(cfg: StudyConfig, spec: TableSpec, cases: dict[str, Case
     return written
 
 
+def _configure_table(p: argparse.ArgumentParser) -> None:
+    _configure(p)
+    p.add_argument("--no-mr", action="store_true", help="skip the MR-damper NLP (P3 / G3) only")
+
+
 def _runner(model: str):
     spec = TABLES[model]
 
@@ -109,7 +119,7 @@ def _runner(model: str):
         out = _out_dir(args)
         cfg = replace(config_from_args(args), model=model)
         start = time.perf_counter()
-        cases = primary_table(cfg, nlp=not args.no_nlp, verbose=0 if args.quiet else 1)
+        cases = primary_table(cfg, nlp=not args.no_nlp, mr=not args.no_mr, verbose=0 if args.quiet else 1)
         data = study_data(cfg, cases, spec.prefix, time.perf_counter() - start)
         data["table"] = spec.title
         if not args.no_plot:
@@ -125,7 +135,7 @@ def _runner(model: str):
 
 
 for _spec in TABLES.values():
-    register(Subcommand(_spec.command, f"{_spec.title} (P1-P3 / G1-G3 as in the thesis)", _configure,
+    register(Subcommand(_spec.command, f"{_spec.title} (P1-P3 / G1-G3 as in the thesis)", _configure_table,
                         _runner(_spec.model)))
 
 

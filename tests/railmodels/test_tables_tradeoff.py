@@ -46,7 +46,7 @@ def test_reference_plant_is_the_vehicles_own_primary_suspension():
 def test_bogie_nlp_orderings_p1_nested_below_simultaneous_and_damper():
     """Table 4.1 at a tiny mesh with the NLPs: P1 (nested, global inner QP) <= P1 (simultaneous) and <= P2.
     (Unbounded P1 holds the frame still: zero to rounding, see railmodels.tables_cli.)"""
-    cases = primary_table(StudyConfig(model="7dof", nt=21, horizon=0.2))
+    cases = primary_table(StudyConfig(model="7dof", nt=21, horizon=0.2), mr=False)  # P3: test_mr_codesign
     checks = {c["ordering"]: c for c in check_orderings(cases)}
     for rule in ("P1_nested <= P1_simultaneous", "P1_nested <= P2", "P4 <= P5"):
         assert checks[rule]["holds"], checks[rule]
