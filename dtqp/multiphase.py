@@ -219,7 +219,7 @@ class MultiphaseTranscription:
         self.layout = MultiphaseLayout.build([tr.layout for tr in self.phases])
         self.t = np.concatenate([tr.t for tr in self.phases])
         self._backends: dict[str, Backend] = {}
-        self.qp = self._stack()
+        self.qp = self._stack([tr.qp for tr in self.phases])
         self.transcribe_time = time.perf_counter() - start
 
     @property
@@ -243,8 +243,14 @@ class MultiphaseTranscription:
         return np.concatenate(states), np.concatenate(rows)
 
     # -- stacking ----------------------------------------------------------------------------------
-    def _stack(self) -> QPData:
-        qps = [tr.qp for tr in self.phases]
+    def assemble(self, problems: Sequence[LQProblem]) -> QPData:
+        """The stacked QP of one problem per phase (same dimensions and meshes), without changing ``self.qp``."""
+        if len(problems) != len(self.phases):
+            raise ValidationError(f"problems must hold one LQProblem per phase ({len(self.phases)}); got "
+                                  f"{len(problems)}")
+        return self._stack([tr.assemble(p) for tr, p in zip(self.phases, problems)])
+
+    def _stack(self, qps: list[QPData]) -> QPData:
         n_def = [qp.eq_groups["defects"].stop for qp in qps]
         self._defect_offsets = np.cumsum([0] + n_def)[:-1]
         n_other = [qp.Aeq.shape[0] - nd for qp, nd in zip(qps, n_def)]

@@ -97,9 +97,11 @@ def objective_gradient(transcription: Any, solution: Solution,
 
     Parameters
     ----------
-    transcription : the :class:`~dtqp.transcription.Transcription` that produced ``solution``.
+    transcription : the :class:`~dtqp.transcription.Transcription` that produced ``solution``, or a
+        :class:`~dtqp.multiphase.MultiphaseTranscription`.
     solution : an optimal solution with multipliers.
-    derivatives : one :class:`ProblemDerivative` per parameter.
+    derivatives : one :class:`ProblemDerivative` per parameter; for a multiphase transcription one
+        ``{phase index: ProblemDerivative}`` dict per parameter (phases not named do not depend on it).
     """
     if solution.multipliers is None or not solution.status.is_optimal:
         raise ValidationError(f"solution must be optimal with multipliers; got status {solution.status.value}")
@@ -107,9 +109,18 @@ def objective_gradient(transcription: Any, solution: Solution,
     m = solution.multipliers
     out = np.zeros(len(derivatives))
     for j, der in enumerate(derivatives):
-        if not isinstance(der, ProblemDerivative):
+        phases = getattr(transcription, "phases", None)
+        if phases is not None:
+            if not isinstance(der, dict) or not all(isinstance(d, ProblemDerivative) and 0 <= k < len(phases)
+                                                    for k, d in der.items()):
+                raise ValidationError(f"derivatives[{j}] must be a dict {{phase index: ProblemDerivative}} for a "
+                                      f"multiphase transcription of {len(phases)} phases; got {der!r}")
+            qp = transcription.assemble([_complex_problem(tr.problem, der[k]) if k in der else tr.problem
+                                         for k, tr in enumerate(phases)])
+        elif not isinstance(der, ProblemDerivative):
             raise ValidationError(f"derivatives[{j}] must be a ProblemDerivative; got {type(der).__name__}")
-        qp = transcription.assemble(_complex_problem(transcription.problem, der))
+        else:
+            qp = transcription.assemble(_complex_problem(transcription.problem, der))
         value = (0.5 * z @ (qp.H @ z) + qp.f @ z + qp.c0 + m.y_eq @ (qp.Aeq @ z - qp.beq)
                  + m.y_ineq @ (qp.Aineq @ z - qp.bineq))
         out[j] = np.imag(value) / _STEP

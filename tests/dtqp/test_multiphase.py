@@ -100,6 +100,31 @@ def test_multiphase_convex_only_on_the_feasible_subspace(defects, tol):
     assert sol.objective == pytest.approx(-0.25, abs=tol)
 
 
+def _springs(k0, k1):
+    """A spring-mass (stiffness k0, then k1) driven over two phases, x continuous, an input bound active."""
+    def phase(t0, tf, k, bounds):
+        return dtqp.LQProblem(t0, tf, A=[[0, 1], [-k, -0.4]], B=[[0], [1]],
+                              lagrange=[("x", "x", np.diag([10.0, 1.0])), ("u", "u", [[0.1]])],
+                              bounds=[("u", [-0.3], [0.3]), *bounds])
+    link = _link(0, [("xf", -np.eye(2))], [("x0", np.eye(2))], np.zeros(2))
+    return MultiphaseProblem([phase(0, 1, k0, [("x0", [0.1, 0], [0.1, 0])]), phase(1, 2.5, k1, [])], [link])
+
+
+def test_envelope_gradient_through_the_phases():
+    """dV/dk for k in both phases and in the second only, against central differences."""
+    dA = dtqp.ProblemDerivative(A=[[0, 0], [-1, 0]])
+    tr = dtqp.MultiphaseTranscription(_springs(1.0, 1.0), nt=31, defects="HS")
+    sol = dtqp.solve(tr)
+    grad = dtqp.objective_gradient(tr, sol, [{0: dA, 1: dA}, {1: dA}])
+    step = 1e-6
+    value = (lambda k0, k1: dtqp.solve(_springs(k0, k1), nt=31, defects="HS").objective)
+    fd_both = (value(1 + step, 1 + step) - value(1 - step, 1 - step)) / (2 * step)
+    fd_second = (value(1.0, 1 + step) - value(1.0, 1 - step)) / (2 * step)
+    np.testing.assert_allclose(grad, [fd_both, fd_second], rtol=1e-5)
+    with pytest.raises(dtqp.ValidationError, match=r"derivatives\[0\] must be a dict \{phase index"):
+        dtqp.objective_gradient(tr, sol, [dA])
+
+
 def _split(problem, cut):
     """The problem on [t0, cut] and [cut, tf], its initial bounds in the first, final ones in the second."""
     first = problem.replace(tf=cut, bounds=[b for b in problem.bounds if b.var not in ("xf", "uf")],
