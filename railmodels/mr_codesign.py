@@ -104,11 +104,12 @@ N_DAMPERS = 4
 
 def smoothing_error_bound(params: MRDamperParameters, eps: float, r_max: float, z_max: float | None = None) -> float:
     """Bound [m/s] on ``|z'_ε − z'|`` for ``|x' − y'| ≤ r_max`` and ``|z| ≤ z_max`` (default the yield level
-    ``sqrt(A/(β+γ))``), for ``n = 2``: ``γ ε z² + γ r |z| ε + β r ε²``."""
+    ``sqrt(A/(β+γ))``), for ``n = 2``: ``γ |z| (|r|_ε |z|_ε − |r| |z|) + β |r| ε² ≤ γ z ε (z + ε) + γ r z ε
+    + β r ε²`` (each smoothed ``|a|_ε`` exceeds ``|a|`` by at most ``ε``)."""
     if params.n != 2:
         raise RailModelsError(f"params.n must be 2 for this bound; got {params.n}")
     z = np.sqrt(params.A / (params.beta + params.gamma)) if z_max is None else z_max
-    return float(params.gamma * eps * z * z + params.gamma * r_max * z * eps + params.beta * r_max * eps ** 2)
+    return float(params.gamma * z * eps * (z + eps) + params.gamma * r_max * z * eps + params.beta * r_max * eps ** 2)
 
 
 class MRCase(SimultaneousCase):

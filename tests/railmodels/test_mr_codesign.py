@@ -146,3 +146,18 @@ def test_primary_mr_cases_solve_above_the_nested_optimum(model):
     assert mr.solution.certificate.primal_residual < 1e-6
     assert cases[f"{p}1_nested"].objective <= mr.objective * (1 + 1e-6) + 1e-12
     assert mr_primary_case(cfg).objective == pytest.approx(mr.objective, rel=1e-6)
+
+
+@pytest.mark.slow
+def test_study_command_writes_s3(tmp_path):
+    pytest.importorskip("cyipopt")
+    import json
+
+    from railmodels.cli import main
+    assert main(["study", "--nt", "21", "--horizon", "0.05", "--quiet", "--out", str(tmp_path)]) in (0, None)
+    data = json.loads((tmp_path / "results.json").read_text())
+    s3 = data["cases"]["S3"]
+    assert set(s3["plant"]) == set(SECONDARY) and s3["kind"] == "mr" and s3["v_max"] == 2.25
+    assert {o["ordering"]: o["holds"] for o in data["orderings"]}["S1_nested <= S3"]
+    for png in ("fig4_10_damper_forces.png", "controls.png"):
+        assert (tmp_path / png).stat().st_size > 0
