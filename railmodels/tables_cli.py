@@ -155,6 +155,11 @@ def _configure_tradeoff(p: argparse.ArgumentParser) -> None:
 def _run_tradeoff(args: argparse.Namespace) -> dict[str, Any]:
     from .tradeoff import DEFAULT_FRACTIONS, DEFAULT_WEIGHTS, plot_tradeoff, tradeoff_study
 
+    if args.force_bound is not None:
+        from .errors import RailModelsError
+
+        raise RailModelsError(f"--force-bound must not be given to tradeoff, which sweeps the bound (use "
+                              f"--fractions); got {args.force_bound}")
     out = _out_dir(args)
     cfg = config_from_args(args)
     kwargs = {"fractions": args.fractions or DEFAULT_FRACTIONS, "weights": args.weights or DEFAULT_WEIGHTS,

@@ -118,3 +118,9 @@ def test_tradeoff_command_writes_json_and_plot(tmp_path):
 def test_tradeoff_rejects_bad_arguments(kwargs, match):
     with pytest.raises(ValueError, match=match):
         tradeoff_study(**kwargs)
+
+
+def test_tradeoff_command_rejects_a_force_bound(tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        main(["tradeoff", "--quick", "--force-bound", "100", "--out", str(tmp_path)])
+    assert "--force-bound must not be given to tradeoff" in capsys.readouterr().err
