@@ -50,6 +50,30 @@ satisfies every defect, so the optimizer starts feasible from the best "passive-
 Forward check (:meth:`MRCase.forward_check`): the vehicle + damper ODE driven by the optimal voltage
 interpolated linearly between the nodes (the control the TR defects imply), integrated by scipy Radau with
 this Jacobian at ``rtol = 1e-10``, compared with the NLP states, forces and index.
+
+Measured (IPOPT, periodic track, TR/CTR; times on a shared, loaded 2-core machine):
+
+======  ==============  ============  =========================================  =======  ========
+case    mesh            objective     plant [N/m]                                status   time [s]
+======  ==============  ============  =========================================  =======  ========
+S3      nt 101, T 1 s   103.29        k_sx 1.0e8, k_sy 1.0e5, k_sz 1.0e5         optimal  772
+G3      nt 101, T 1 s   1074.27       k_px 1.07e7, k_py 1.0e8                    optimal  118
+P3      nt 101, T 1 s   1.913e-3      k_px 4.44e7, k_py 1.0e8                    optimal  58
+S3      nt 41, T 0.4 s  0.2648        k_sx 1.0e8, k_sy 1.0e8, k_sz 1.0e5         optimal  245
+G3      nt 41, T 0.4 s  176.68        k_px 4.89e7, k_py 1.0e8                    optimal  91
+P3      nt 41, T 0.4 s  4.979e-4      k_px 3.88e7, k_py 1.0e8                    optimal  50
+======  ==============  ============  =========================================  =======  ========
+
+Forward check: at the study's ``h = 1e-2 s`` TR does not resolve the Bouc–Wen yield transitions (rates of
+1e3/s, ``h λ ≈ 10``): S3 at nt 101 has index error 4.6e-3, force error 0.16, state error 0.21. The error is
+second order under refinement (S3 re-solved over 0.05 s at nt 21, 41, 81, 161: states 4.7e-2, 1.3e-2,
+3.4e-3, 8.7e-4; forces 3.9e-2, 1.2e-2, 3.2e-3, 8.1e-4; index 3.0e-3, 6.2e-4, 1.4e-4, 3.4e-5 at
+h = 2.5e-3 … 3.1e-4 s): 1e-3 is met by the index from ``h = 1.25e-3 s`` and by states and forces at
+``h = 3.1e-4 s``.
+
+Ordering ``S1_nested ≤ S3``: holds at nt 101 (3.67e-3 ≤ 103.3), fails at nt 41 / T 0.4 s (0.788 > 0.265):
+there the nested outer loop stops at the plant corner (1e8, 1e5, 1e8), while the MR NLP reaches
+(1e8, 1e8, 1e5), where the open-loop QP gives 1.22e-3 — the inner QP is global, the outer loop is not.
 """
 from __future__ import annotations
 
