@@ -210,7 +210,8 @@ class MRCase(SimultaneousCase):
         xi, _, _, J_s, J_in, dF_ds, dF_din = self._damper(X, U, jacobians=True)
         fx = np.zeros((n, N, N))
         # vehicle rows: A(p) ξ − B F(P ξ, R ξ, s)
-        fx[:, :nx, :nx] = self._A(P)[None] - (self._BB[None] * dF_din.transpose(1, 0, 2).reshape(n, 1, 2 * m)) @ self._PR
+        dF_dxi = self._BB[None] * dF_din.transpose(1, 0, 2).reshape(n, 1, 2 * m)   # B diag(∂F/∂[x, x'])
+        fx[:, :nx, :nx] = self._A(P)[None] - dF_dxi @ self._PR
         fx[:, :nx, nx:] = -self._BBB[None] * dF_ds.transpose(1, 0, 2).reshape(n, 1, 3 * m)
         # damper rows: ∂s'/∂ξ = J_in[:, x] P + J_in[:, x'] R, and the 3×3 blocks of each damper
         fx[:, nx:, :nx] = (J_in[:, 0].transpose(1, 0, 2).reshape(n, 3 * m, 1) * self._PPP[None]
@@ -271,7 +272,7 @@ class MRCase(SimultaneousCase):
         """Newton with backtracking on ``|G|`` for ``G(x) = x − x0 − h/2 (f0 + f(x)) = 0`` (plain Newton can
         cycle across the kinks that the small ``eps`` leaves in ``z'``)."""
         base = x0 + h / 2 * f0
-        I = np.eye(self.n_states)
+        eye = np.eye(self.n_states)
 
         def residual(x):
             return x - base - h / 2 * self._rhs(x[None], v1, P, d1)[0]
@@ -279,7 +280,7 @@ class MRCase(SimultaneousCase):
         x = x0 + h * f0
         G = residual(x)
         for _ in range(max_newton):
-            dx = np.linalg.solve(I - h / 2 * self.jac(t1, x[None], v1, P)[0][0], G)
+            dx = np.linalg.solve(eye - h / 2 * self.jac(t1, x[None], v1, P)[0][0], G)
             step, g0 = 1.0, np.linalg.norm(G)
             while True:
                 x_new = x - step * dx
@@ -392,8 +393,12 @@ class MRCase(SimultaneousCase):
         # the start is feasible and a good design: a small first barrier parameter keeps IPOPT near it
         # (33 instead of 55 iterations on the nt = 21 test case, same optimum)
         native = {"mu_init": 1e-3} if method == "ipopt" else {}
+        sigma = 1.0
+        if method == "trust-constr":  # its gtol is absolute: scale the objective to O(1) at the start
+            P0 = guess.P if isinstance(guess, dtqp.Solution) else guess[2]
+            sigma = 1.0 / max(self.index(self.mesh(X0.shape[0]), X0, P0), 1e-300)
         return solve_nlp(self.problem(), nt=self.cfg.nt, defects="TR", quadrature="CTR", initial_guess=guess,
-                         scaling=scaling, method=method,
+                         scaling=scaling, method=method, objective_scale=sigma,
                          options={"max_iter": max_iter, "tol": tol, "native": native}, verbose=verbose)
 
 

@@ -1,6 +1,8 @@
 """MR-damper co-design (S3, G3, P3): derivatives, sign convention, feasibility, orderings, forward simulation."""
 from __future__ import annotations
 
+import importlib.util
+
 import numpy as np
 import pytest
 from scipy.integrate import trapezoid
@@ -161,3 +163,15 @@ def test_study_command_writes_s3(tmp_path):
     assert {o["ordering"]: o["holds"] for o in data["orderings"]}["S1_nested <= S3"]
     for png in ("fig4_10_damper_forces.png", "controls.png"):
         assert (tmp_path / png).stat().st_size > 0
+
+
+def test_trust_constr_path_without_ipopt():
+    """The scipy path (what default_nlp_method picks without cyipopt), objective scaled to O(1) at the start:
+    it reaches IPOPT's optimum (36 iterations here; the barrier gap stays above 1e-6, so "inaccurate")."""
+    case = MRCase(StudyConfig(nt=11, horizon=0.01), SECONDARY, THETA_REF)
+    X, V, P, _ = case.initial_guess()
+    sol = case.solve((X, V, P), method="trust-constr", max_iter=300)
+    assert sol.status.is_optimal and sol.certificate.primal_residual < 1e-6
+    if importlib.util.find_spec("cyipopt") is not None:
+        assert sol.objective == pytest.approx(case.solve((X, V, P), method="ipopt").objective, rel=1e-2)
+    assert sol.objective < case.index(sol.t, X) / 2
