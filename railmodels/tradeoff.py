@@ -30,8 +30,10 @@ no warm start). With an ``executor`` the points are split into ``chunks`` contig
 
 **Backend.** Unless ``cfg.solver`` names one, the sweep uses Clarabel. dtqp's default for bounded problems
 (the Riccati sweep handing over to PIQP) reported the 20 N point infeasible on the 17-DOF car (nt = 41,
-T = 0.4 s; ``u = 0`` is feasible) and PIQP did not return within 60 s at 5 N on a reused transcription;
-Clarabel certifies every point.
+T = 0.4 s; ``u = 0`` is feasible), PIQP did not return within 60 s at 5 N on a reused transcription, and
+at nt = 101, T = 1 s PIQP stopped at its iteration limit after 106 s even on the unbounded point. Clarabel
+certifies every point (at nt = 101 it reports ``AlmostSolved`` — status ``optimal_inaccurate`` — with
+relative residuals of 1e-8 and a zero gap, certified to 1e-6; see ``TradeoffPoint.certified``).
 """
 from __future__ import annotations
 
@@ -69,6 +71,8 @@ class TradeoffPoint:
     mech_energy : ``∫ Σ |u_i v_i| dt`` [J].
     peak_force : ``max |u|`` [N].
     status, solve_time : inner QP status and wall time [s] (update + solve).
+    certified : whether the certificate proves the point a global optimum (Clarabel's ``AlmostSolved`` maps to
+        ``optimal_inaccurate``, and its points are still certified to the 1e-6 tolerance).
     nested_objective, nested_plant : the nested co-design optimum at this bound (when asked).
     """
 
@@ -79,6 +83,7 @@ class TradeoffPoint:
     peak_force: float
     status: str
     solve_time: float
+    certified: bool = False
     nested_objective: float | None = None
     nested_plant: dict[str, float] | None = None
 
@@ -105,16 +110,17 @@ class TradeoffResult:
     def summary(self) -> str:
         lines = [f"S4 (unbounded, reference plant): J = {self.s4_objective:.6e}, peak force "
                  f"{self.s4_peak_force:.4g} N",
-                 f"{'bound [N]':>11s} {'J':>12s} {'J/J_S4':>8s} {'E [N^2 s]':>11s} {'peak [N]':>9s}"
+                 f"{'bound [N]':>11s} {'J':>12s} {'J/J_S4':>8s} {'E [N^2 s]':>11s} {'peak [N]':>9s} {'cert':>5s}"
                  + (f" {'J nested':>12s}" if any(p.nested_objective is not None for p in self.force) else "")]
         for p in self.force:
             nested = f" {p.nested_objective:12.4e}" if p.nested_objective is not None else ""
             lines.append(f"{p.parameter:11.4g} {p.objective:12.4e} {p.objective / self.s4_objective:8.3f} "
-                         f"{p.effort:11.4e} {p.peak_force:9.4g}{nested}")
-        lines.append(f"{'lambda/l0':>11s} {'J':>12s} {'J/J_S4':>8s} {'E [N^2 s]':>11s} {'mech [J]':>9s}")
+                         f"{p.effort:11.4e} {p.peak_force:9.4g} {str(p.certified):>5s}{nested}")
+        lines.append(f"{'lambda/l0':>11s} {'J':>12s} {'J/J_S4':>8s} {'E [N^2 s]':>11s} {'mech [J]':>9s} {'cert':>5s}")
         for p in self.power:
             lines.append(f"{p.parameter / self.power_weight_scale:11.4g} {p.objective:12.4e} "
-                         f"{p.objective / self.s4_objective:8.3f} {p.effort:11.4e} {p.mech_energy:9.4g}")
+                         f"{p.objective / self.s4_objective:8.3f} {p.effort:11.4e} {p.mech_energy:9.4g} "
+                         f"{str(p.certified):>5s}")
         t = self.timings
         if "force_chain" in t and "force_cold" in t:
             lines.append(f"warm-started chain {t['force_chain']:.3f} s vs cold {t['force_cold']:.3f} s "
@@ -144,7 +150,7 @@ def _point(case: LQCase, sol: dtqp.Solution, kind: str, value: float, elapsed: f
     mech = float(np.trapezoid(np.sum(np.abs(U * v), axis=1), t))
     objective = sol.objective - (value * effort if kind == "power" else 0.0)
     return TradeoffPoint(float(value), float(objective), effort, mech, float(np.max(np.abs(U))),
-                         sol.status.value, elapsed)
+                         sol.status.value, elapsed, bool(sol.certificate and sol.certificate.certified))
 
 
 @dataclass(frozen=True)

@@ -69,7 +69,7 @@ def tradeoff():
 
 def test_force_tradeoff_is_monotone_and_its_unbounded_end_is_s4(tradeoff):
     force = tradeoff.force
-    assert np.isinf(force[0].parameter) and all(p.status == "optimal" for p in force)
+    assert np.isinf(force[0].parameter) and all(p.status == "optimal" and p.certified for p in force)
     bounds = [p.parameter for p in force]
     assert bounds == sorted(bounds, reverse=True)
     J = np.array([p.objective for p in force])
