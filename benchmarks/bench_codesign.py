@@ -10,6 +10,18 @@ inner optimal value: one extra QP per plant variable and iterate), and the simul
 (:mod:`railmodels.simultaneous`, IPOPT when cyipopt is installed, started from the S4 trajectories). Printed:
 outer iterations, inner solves, wall time, the objective reached, and each time's ratio to the exact-gradient
 run. Issue 4's targets: exact ≥ 5x faster than fd; exact well under a minute at nt = 1000.
+
+Measured on this 2-core machine (2026-12-13), T = 1 s, periodic track, 80 m/s:
+
+    nt = 101:  exact 2.0 s (8 outer it, 14 QPs) | fd 3.6 s (8 it, 56 QPs) 1.7x | NLP 4.1 s 1.9x
+    nt = 1000: exact 45 s (7 it, 13 QPs)        | fd 98 s (8 it, 56 QPs) 2.2x | NLP 186 s 4.1x
+
+Both targets are missed. Forward differences cost n + 1 = 4 QPs per gradient for three plant variables, so
+with equal outer iterations fd can be at most ~4x slower than a free exact gradient; here one exact
+evaluation costs about 2.5 inner solves, because ``dtqp.objective_gradient`` assembles one complex-step QP
+per plant variable (at nt = 1000: update 0.2 s, solve 0.5 s of which scaling/setup 0.35 s, gradient
+1.0-1.7 s). The NLP reaches another corner of the plant box (k_sy at its lower bound, objective 1.87 vs
+3.67e-3) — a local optimum.
 """
 from __future__ import annotations
 
@@ -72,11 +84,14 @@ def main() -> None:
         print(f"{'case':36s} {'outer it':>8s} {'inner QPs':>9s} {'inner [s]':>9s} {'total [s]':>9s} {'ratio':>7s} "
               f"{'objective':>14s}  {'status':s}")
         for r in rows:
-            print(f"{r['case']:36s} {r['outer_iterations']:8d} {r['inner_solves']:9d} {r['inner_time']:9.2f} "
+            its = str(r["outer_iterations"]) if r["outer_iterations"] >= 0 else "n/a"  # cyipopt reports none
+            print(f"{r['case']:36s} {its:>8s} {r['inner_solves']:9d} {r['inner_time']:9.2f} "
                   f"{r['time']:9.2f} {r['time'] / base:7.2f} {r['objective']:14.8e}  {r['status']}")
         for r in rows[1:]:
             print(f"  {r['case']} / exact: {r['time'] / base:.2f}x; objective difference "
-                  f"{(r['objective'] - rows[0]['objective']) / abs(rows[0]['objective']):+.2e} relative")
+                  f"{(r['objective'] - rows[0]['objective']) / abs(rows[0]['objective']):+.2e} relative; plant "
+                  + ", ".join(f"{k} = {v:.3e}" for k, v in r["plant"].items()))
+        print("  nested exact plant: " + ", ".join(f"{k} = {v:.3e}" for k, v in rows[0]["plant"].items()))
 
 
 if __name__ == "__main__":
