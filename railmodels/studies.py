@@ -249,9 +249,12 @@ def ordering_rules(prefix: str) -> list[tuple[str, str, str, str]]:
     p = prefix
     rules = [(f"{p}4", f"{p}5", "the active force set contains the passive damper forces"),
              (f"{p}1_nested", f"{p}4", "the outer loop starts at the reference plant (descent only)"),
-             (f"{p}1_nested", f"{p}1_simultaneous", "the inner QP is a global optimum; the NLP is local"),
-             (f"{p}1_nested", f"{p}2", "a semi-active force is one admissible active force"),
-             (f"{p}1_nested", f"{p}3", "an MR damper force is one admissible active force")]
+             (f"{p}1_nested", f"{p}1_simultaneous", "the inner QP is a global optimum at every plant; the outer "
+              "plant search of both is local, so it holds when both end in the same plant basin"),
+             (f"{p}1_nested", f"{p}2", "a semi-active force is one admissible active force at the same plant; the "
+              "plant searches are local, so it can fail if the NLP ends in a better plant basin"),
+             (f"{p}1_nested", f"{p}3", "an MR damper force is one admissible active force at the same plant; the "
+              "plant searches are local, so it can fail if the NLP ends in a better plant basin")]
     return [(f"{a} <= {b}", a, b, reason) for a, b, reason in rules]
 
 
