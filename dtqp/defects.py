@@ -36,10 +36,11 @@ import scipy.linalg
 from numpy.typing import NDArray
 
 from .affine import LinearCombination, StackedAffine
-from .errors import UnknownNameError, ValidationError
+from .errors import ValidationError
 from .layout import Layout
 from .mesh import differentiation_matrix, lgl_intervals, lgl_nodes
 from .problem import LQProblem
+from .registry import Registry
 
 
 def interval_blocks(layout: Layout) -> dict[str, NDArray[np.intp]]:
@@ -342,15 +343,12 @@ class MultiIntervalPseudospectral(Pseudospectral):
         return aff
 
 
-_METHODS: dict[str, DefectMethod] = {}
-_ALIASES: dict[str, str] = {}
+_METHODS: Registry[DefectMethod] = Registry("defects")
 
 
 def register_defect_method(method: DefectMethod) -> None:
     """Register a defect method object under its name and aliases."""
-    _METHODS[method.name] = method
-    for alias in (method.name, *method.aliases):
-        _ALIASES[alias.lower()] = method.name
+    _METHODS.register(method.name, method, method.aliases)
 
 
 for _m in (ForwardEuler(), Trapezoidal(), HermiteSimpson(), RungeKutta4(), ZeroOrderHold(), FirstOrderHold(),
@@ -360,14 +358,8 @@ for _m in (ForwardEuler(), Trapezoidal(), HermiteSimpson(), RungeKutta4(), ZeroO
 
 def defect_method(name: str | DefectMethod) -> DefectMethod:
     """Look up a defect method by name or alias (case-insensitive)."""
-    if isinstance(name, DefectMethod):
-        return name
-    key = _ALIASES.get(str(name).lower())
-    if key is None:
-        names = ", ".join(f"{m.name} ({'/'.join(m.aliases)})" for m in _METHODS.values())
-        raise UnknownNameError(f"defects must be one of: {names}; got {name!r}")
-    return _METHODS[key]
+    return name if isinstance(name, DefectMethod) else _METHODS.get(name)
 
 
 def defect_names() -> list[str]:
-    return sorted(_METHODS)
+    return _METHODS.names()

@@ -22,22 +22,20 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import UnknownNameError, ValidationError
+from .errors import ValidationError
+from .registry import Registry
 
 MeshFunction = Callable[[float, float, int], NDArray[np.float64]]
-_MESHES: dict[str, MeshFunction] = {}
-_ALIASES: dict[str, str] = {}
+_MESHES: Registry[MeshFunction] = Registry("mesh")
 
 
 def register_mesh(name: str, func: MeshFunction, aliases: tuple[str, ...] = ()) -> None:
     """Register a mesh under ``name`` (lower-case, hyphenated) and its aliases."""
-    _MESHES[name] = func
-    for alias in (name, *aliases):
-        _ALIASES[alias.lower()] = name
+    _MESHES.register(name, func, aliases)
 
 
 def mesh_names() -> list[str]:
-    return sorted(_MESHES) + ["user"]
+    return _MESHES.names() + ["user"]
 
 
 def equidistant(t0: float, tf: float, n_points: int) -> NDArray[np.float64]:
@@ -190,10 +188,7 @@ def mesh_key(mesh: str | ArrayLike) -> str:
     """The registered name of a mesh name or alias, ``"user"`` for user points (unknown names raise)."""
     if not isinstance(mesh, str):
         return "user"
-    key = _ALIASES.get(mesh.lower())
-    if key is None:
-        raise UnknownNameError(f"mesh must be one of {mesh_names()} or an array of points; got {mesh!r}")
-    return key
+    return _MESHES.key(mesh, hint=", or an array of points")
 
 
 def make_mesh(mesh: str | ArrayLike, t0: float, tf: float, n_points: int | None) -> NDArray[np.float64]:
@@ -209,7 +204,7 @@ def make_mesh(mesh: str | ArrayLike, t0: float, tf: float, n_points: int | None)
         key = mesh_key(mesh)
         if n_points is None or int(n_points) != n_points or n_points < 2:
             raise ValidationError(f"nt must be an integer of at least 2; got {n_points!r}")
-        return _MESHES[key](t0, tf, int(n_points))
+        return _MESHES.get(key)(t0, tf, int(n_points))
     t = np.asarray(mesh, dtype=float)
     if t.ndim != 1 or t.size < 2:
         raise ValidationError(f"mesh points must be a 1-D array of at least 2 times; got shape {t.shape}")

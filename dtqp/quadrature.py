@@ -22,8 +22,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from .errors import UnknownNameError, ValidationError
+from .errors import ValidationError
 from .mesh import cgl_nodes, lgl_intervals, lgl_nodes, lgl_weights
+from .registry import Registry
 
 
 class Quadrature:
@@ -129,14 +130,12 @@ class CompositeGaussLobatto(Quadrature):
         return w, None
 
 
-_QUADRATURES: dict[str, Quadrature] = {}
-_ALIASES: dict[str, str] = {}
+_QUADRATURES: Registry[Quadrature] = Registry("quadrature")
 
 
 def register_quadrature(quad: Quadrature) -> None:
-    _QUADRATURES[quad.name] = quad
-    for alias in (quad.name, *quad.aliases):
-        _ALIASES[alias.lower()] = quad.name
+    """Register a quadrature object under its name and aliases."""
+    _QUADRATURES.register(quad.name, quad, quad.aliases)
 
 
 for _q in (CompositeEuler(), CompositeTrapezoid(), CompositeHermiteSimpson(), GaussLobatto(), ClenshawCurtis(),
@@ -151,10 +150,4 @@ DEFAULT_PAIRING = {"forward-euler": "composite-euler", "trapezoidal": "composite
 
 def quadrature(name: str | Quadrature) -> Quadrature:
     """Look up a quadrature by name or alias (case-insensitive)."""
-    if isinstance(name, Quadrature):
-        return name
-    key = _ALIASES.get(str(name).lower())
-    if key is None:
-        names = ", ".join(f"{q.name} ({'/'.join(q.aliases)})" for q in _QUADRATURES.values())
-        raise UnknownNameError(f"quadrature must be one of: {names}; got {name!r}")
-    return _QUADRATURES[key]
+    return name if isinstance(name, Quadrature) else _QUADRATURES.get(name)
