@@ -115,7 +115,9 @@ class StackedAffine:
 
     def evaluate(self, z: NDArray) -> NDArray:
         """The values ``(n_samples, dim)`` at a decision vector ``z``."""
-        out = self.offset_or_zero().astype(np.result_type(z, self.offset_or_zero()), copy=True)
+        dtype = np.result_type(z, self.offset_or_zero(), *(c for c in self.coefs if c is not None),
+                               *(v for *_, v in self.entries))
+        out = self.offset_or_zero().astype(dtype, copy=True)
         for coef, index in zip(self.coefs, self.indices):
             out += z[index] if coef is None else np.einsum("sij,sj->si", coef, z[index])
         for s_, i, col, v in self.entries:

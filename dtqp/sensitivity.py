@@ -6,11 +6,13 @@ point ``(z, y, λ, μ)``, the derivative of the optimal value is the partial der
 .. math::  \frac{dV}{dθ} = \tfrac12 z^\top H' z + f'^\top z + c_0' + y^\top (A_{eq}' z - b_{eq}')
            + λ^\top (A_{in}' z - b_{in}') ,
 
-(no derivative of ``z`` or the multipliers is needed). The data derivatives ``D'`` are obtained exactly by a
-complex step through the transcription: the problem is transcribed once with ``A + i h A'``, ``B + i h B'``,
-... (``h = 1e-30``) and ``D' = Im D / h``. This is exact to rounding for every defect method (including the
-matrix exponential of ``ZO``) and needs only the derivatives of the problem matrices, e.g. ``dA/dk_sy`` from
-a vehicle model. Bounds are taken as independent of ``θ``.
+(no derivative of ``z`` or the multipliers is needed). It is obtained exactly by a complex step: the
+Lagrangian's data-dependent part (objective, defects, linear constraints) of the problem with ``A + i h A'``,
+``B + i h B'``, ... (``h = 1e-30``) is evaluated at the optimum directly from the transcription's stacked maps
+(:meth:`~dtqp.transcription.Transcription.data_lagrangian`, no matrix is assembled), and
+``dV/dθ = Im L / h``. This is exact to rounding for every defect method (including the matrix exponential of
+``ZO``) and needs only the derivatives of the problem matrices, e.g. ``dA/dk_sy`` from a vehicle model. Bounds
+are taken as independent of ``θ``. (Multiphase transcriptions assemble the complex QP of each phase instead.)
 """
 from __future__ import annotations
 
@@ -120,7 +122,10 @@ def objective_gradient(transcription: Any, solution: Solution,
         elif not isinstance(der, ProblemDerivative):
             raise ValidationError(f"derivatives[{j}] must be a ProblemDerivative; got {type(der).__name__}")
         else:
-            qp = transcription.assemble(_complex_problem(transcription.problem, der))
+            value = transcription.data_lagrangian(_complex_problem(transcription.problem, der), z, m.y_eq,
+                                                  m.y_ineq)
+            out[j] = np.imag(value) / _STEP
+            continue
         value = (0.5 * z @ (qp.H @ z) + qp.f @ z + qp.c0 + m.y_eq @ (qp.Aeq @ z - qp.beq)
                  + m.y_ineq @ (qp.Aineq @ z - qp.bineq))
         out[j] = np.imag(value) / _STEP

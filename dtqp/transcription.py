@@ -194,6 +194,36 @@ class Transcription:
         """The QP of ``problem`` on this mesh and layout, without changing the transcription's own QP."""
         return self._build(problem)
 
+    def data_lagrangian(self, problem: LQProblem, z: NDArray, y_eq: NDArray, y_ineq: NDArray) -> complex:
+        """``J(z) + y_eqᵀ(A_eq z − b_eq) + y_inᵀ(A_in z − b_in)`` of ``problem`` on this mesh, evaluated from the
+        stacked maps without assembling any matrix, and without the bound rows (``lb = ub`` variables), which do
+        not depend on problem data. Complex data are allowed (the complex-step sensitivities use this).
+        """
+        qp = self.qp
+        disc = Discretization(problem, self.t)
+        value = 0.0
+        w_nodes, w_mid = self.quadrature.weights(self.t)
+        samples = [(self.t, w_nodes, self._node_maps())]
+        if w_mid is not None:
+            samples.append((disc.tm, w_mid, self._midpoint_maps(disc)))
+        for times, weights, maps in samples:
+            values = {k: m.evaluate(z) for k, m in maps.items()}
+            for term in problem.lagrange:
+                value = value + np.einsum("s,si,sij,sj->", weights, values[term.left], term.matrix(times),
+                                          values[term.right])
+        bvalues = {k: m.evaluate(z) for k, m in self._boundary_maps().items()}
+        for term in problem.mayer:
+            value = value + np.einsum("si,sij,sj->", bvalues[term.left], term.matrix(self.t[:1]), bvalues[term.right])
+        zeta = self.method.affine(disc, self.layout).evaluate(z).ravel()
+        value = value + y_eq[qp.eq_groups["defects"]] @ zeta
+        for kind, constraints, y, groups in (("equality", problem.equality, y_eq, qp.eq_groups),
+                                             ("inequality", problem.inequality, y_ineq, qp.ineq_groups)):
+            for i, con in enumerate(constraints):
+                residual = np.concatenate([(aff.evaluate(z) - b).ravel()
+                                           for aff, b in self._constraint_maps(con, self.t, disc)])
+                value = value + y[groups[f"{kind}[{i}]"]] @ residual
+        return value
+
     def _matrix(self, key: str, rows: NDArray, cols: NDArray, vals: NDArray, shape: tuple[int, int]
                 ) -> sp.csc_matrix:
         pattern = self._patterns.get(key)
