@@ -134,7 +134,8 @@ def check_convexity(tr: Transcription, tol: float = 1e-10) -> Convexity:
     """Decide whether the transcribed Hessian is PSD on the feasible subspace (see the module docstring)."""
     stage_min = np.inf
     for phase in getattr(tr, "phases", (tr,)):  # a multiphase transcription: the blocks of every phase
-        S, Mb = _stage_blocks(phase, constant_only=all(t.matrix.is_constant for t in phase.problem.lagrange))
+        constant = all(t.matrix.is_constant for t in phase.problem.lagrange if "1" not in (t.left, t.right))
+        S, Mb = _stage_blocks(phase, constant_only=constant)
         stage_min = min(stage_min, _psd_margin(S), _psd_margin(Mb[None]))
     if stage_min >= -tol:
         return Convexity(True, "stage blocks PSD", stage_min)

@@ -211,6 +211,7 @@ class MultiphaseTranscription:
             raise ValidationError(f"problem must be a MultiphaseProblem; got {type(problem).__name__}")
         start = time.perf_counter()
         self.problem = problem
+        self.scaling_cache: dict[str, Any] = {}  # as Transcription.scaling_cache
         self.phases = [Transcription(ph.problem, ph.nt if ph.nt is not None else nt,
                                      ph.defects if ph.defects is not None else defects,
                                      ph.quadrature if ph.quadrature is not None else quadrature,

@@ -119,9 +119,15 @@ class _Entries:
         self.rows = M.indices
         self.cols = np.repeat(np.arange(M.shape[1]), np.diff(M.indptr))
         self.abs = np.abs(M.data)
-        R = M.tocsr()
-        self._row_order = (np.repeat(np.arange(M.shape[0]), np.diff(R.indptr)), R.indices, np.abs(R.data))
-        self._row_indptr = R.indptr
+        self._rows_cache: tuple[NDArray, NDArray, NDArray, NDArray] | None = None
+
+    def _row_order(self) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+        """Rows, columns, magnitudes and row pointers in row order (made on first use)."""
+        if self._rows_cache is None:
+            R = self.M.tocsr()
+            self._rows_cache = (np.repeat(np.arange(self.M.shape[0]), np.diff(R.indptr)), R.indices,
+                                np.abs(R.data), R.indptr)
+        return self._rows_cache
 
     @staticmethod
     def _segment_max(vals: NDArray, starts: NDArray, counts: NDArray) -> NDArray:
@@ -138,8 +144,8 @@ class _Entries:
 
     def row_max(self, r: NDArray, c: NDArray) -> NDArray:
         """Per-row max of ``|diag(r) M diag(c)|``."""
-        rows, cols, vals = self._row_order
-        return self._segment_max(vals * r[rows] * c[cols], self._row_indptr[:-1], np.diff(self._row_indptr))
+        rows, cols, vals, indptr = self._row_order()
+        return self._segment_max(vals * r[rows] * c[cols], indptr[:-1], np.diff(indptr))
 
     def apply(self, r: NDArray, c: NDArray, factor: float = 1.0) -> sp.csc_matrix:
         """``factor · diag(r) M diag(c)`` with the same sparsity pattern (so backends can reuse it)."""
@@ -147,12 +153,18 @@ class _Entries:
         return sp.csc_matrix((data, self.M.indices, self.M.indptr), shape=self.M.shape)
 
 
-def scale_qp(qp: QPData, scale: NDArray, shift: NDArray, auto: bool = True, iterations: int = 10) -> ScaledQP:
+def scale_qp(qp: QPData, scale: NDArray, shift: NDArray, auto: bool = True, iterations: int = 10,
+             reuse: ScaledQP | None = None) -> ScaledQP:
     """Apply user scale/shift and (optionally) Ruiz equilibration to a QP.
 
-    Ruiz stops early once every factor rounds to 1 (typically after 3–6 sweeps).
+    Ruiz stops early once every factor rounds to 1 (typically after 3–6 sweeps). ``reuse`` applies the factors
+    of an earlier scaling of a QP of the same shapes instead (any diagonal scaling is exact; a co-design loop
+    re-solving one transcription saves the equilibration — ``dtqp.solve`` falls back to a fresh one when a
+    solve with reused factors does not certify).
     """
     H, Aeq, Ain = (_Entries(sp.csc_matrix(M)) for M in (qp.H, qp.Aeq, qp.Aineq))
+    if reuse is not None:
+        return _apply(qp, H, Aeq, Ain, reuse.d, shift, reuse.e_eq, reuse.e_ineq, reuse.sigma)
     d = scale.copy()
     e_eq, e_in = np.ones(qp.Aeq.shape[0]), np.ones(qp.Aineq.shape[0])
     if auto:
@@ -163,12 +175,18 @@ def scale_qp(qp: QPData, scale: NDArray, shift: NDArray, auto: bool = True, iter
             if all(np.all(f == 1.0) for f in factors):
                 break
             d, e_eq, e_in = d * factors[0], e_eq * factors[1], e_in * factors[2]
-    fs = d * (qp.H @ shift + qp.f)
-    c0 = qp.c0 + float(qp.f @ shift + 0.5 * shift @ (qp.H @ shift)) if np.any(shift) else qp.c0
     sigma = 1.0
     if auto:
+        fs = d * (qp.H @ shift + qp.f)
         typical = max(float(np.mean(H.col_max(d, d))) if H.abs.size else 0.0, float(np.max(np.abs(fs), initial=0)))
         sigma = float(_pow2(np.clip(1.0 / typical, 1e-6, 1e6))) if typical > 0 else 1.0
+    return _apply(qp, H, Aeq, Ain, d, shift, e_eq, e_in, sigma)
+
+
+def _apply(qp: QPData, H: _Entries, Aeq: _Entries, Ain: _Entries, d: NDArray, shift: NDArray, e_eq: NDArray,
+           e_in: NDArray, sigma: float) -> ScaledQP:
+    fs = d * (qp.H @ shift + qp.f)
+    c0 = qp.c0 + float(qp.f @ shift + 0.5 * shift @ (qp.H @ shift)) if np.any(shift) else qp.c0
     scaled = QPData(
         H=H.apply(d, d, sigma), f=sigma * fs, c0=sigma * c0,
         Aeq=Aeq.apply(e_eq, d), beq=e_eq * (qp.beq - qp.Aeq @ shift),

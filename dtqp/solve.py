@@ -138,25 +138,33 @@ def solve(problem: LQProblem | MultiphaseProblem | Transcription | MultiphaseTra
     timings["convexity"] = time.perf_counter() - t0
     if qp.infeasible:
         return _failed(tr, Status.INFEASIBLE, "; ".join(qp.infeasible), name, timings, start)
-    t0 = time.perf_counter()
-    user_scale, user_shift = scaling.variable_scale(tr.layout)
-    scaled = scale_qp(qp, user_scale, user_shift, scaling.auto, scaling.iterations)
-    if qp.structure is not None:  # stage-wise backends read the unscaled stage data (dtqp.stages)
-        scaled.qp.structure = qp.structure.for_scaled(qp, scaled)
-    warm = None
-    if warm_start is not None:
-        if warm_start.z.size != qp.n:
-            raise ValidationError(f"warm_start must come from a problem with {qp.n} decision variables; got "
-                                  f"{warm_start.z.size}")
-        warm = WarmStart(scaled.scale_point(warm_start.z))
-    timings["setup"] = time.perf_counter() - t0
-    result: BackendResult = backend.solve(scaled.qp, opts, warm)
-    if solver is None and not result.status.is_optimal and name != FALLBACK_SOLVER:
-        first = f"default backend {name} returned {result.status.value}; fell back to {FALLBACK_SOLVER}"
-        logger.info("dtqp: %s", first)
-        name = FALLBACK_SOLVER
-        result = tr.backend(name).solve(scaled.qp, opts, None)
-        result.message = "; ".join(filter(None, [first, result.message]))
+    if warm_start is not None and warm_start.z.size != qp.n:
+        raise ValidationError(f"warm_start must come from a problem with {qp.n} decision variables; got "
+                              f"{warm_start.z.size}")
+    # a re-solve of the same transcription (a co-design loop) first reuses the last equilibration
+    reuse = tr.scaling_cache.get(repr(scaling))
+    if reuse is not None and (reuse.d.size, reuse.e_eq.size, reuse.e_ineq.size) != (qp.n, qp.Aeq.shape[0],
+                                                                                     qp.Aineq.shape[0]):
+        reuse = None
+    for attempt in ((reuse, None) if reuse is not None else (None,)):
+        t0 = time.perf_counter()
+        user_scale, user_shift = scaling.variable_scale(tr.layout)
+        scaled = scale_qp(qp, user_scale, user_shift, scaling.auto, scaling.iterations, reuse=attempt)
+        if qp.structure is not None:  # stage-wise backends read the unscaled stage data (dtqp.stages)
+            scaled.qp.structure = qp.structure.for_scaled(qp, scaled)
+        warm = None if warm_start is None else WarmStart(scaled.scale_point(warm_start.z))
+        timings["setup"] = time.perf_counter() - t0
+        result: BackendResult = backend.solve(scaled.qp, opts, warm)
+        if solver is None and not result.status.is_optimal and name != FALLBACK_SOLVER:
+            first = f"default backend {name} returned {result.status.value}; fell back to {FALLBACK_SOLVER}"
+            logger.info("dtqp: %s", first)
+            name = FALLBACK_SOLVER
+            result = tr.backend(name).solve(scaled.qp, opts, None)
+            result.message = "; ".join(filter(None, [first, result.message]))
+        if attempt is None or _certified(scaled, result, convexity):
+            break
+        logger.info("dtqp: the reused equilibration did not certify; re-solving with a fresh one")
+    tr.scaling_cache[repr(scaling)] = scaled
     timings["solve"] = result.solve_time
     if result.z is None or not np.all(np.isfinite(result.z)):
         status = result.status if result.status is not Status.OPTIMAL else Status.NUMERICAL_ERROR
@@ -182,6 +190,15 @@ def solve(problem: LQProblem | MultiphaseProblem | Transcription | MultiphaseTra
         print(f"dtqp: {sol.status.value}, objective {sol.objective:.10g}, {name}, "
               f"{timings['total'] * 1e3:.1f} ms, certified: {certificate.certified}")
     return sol
+
+
+def _certified(scaled: Any, result: BackendResult, convexity: Convexity) -> bool:
+    """Whether a backend result certifies on its (scaled) QP."""
+    if result.z is None or not result.status.is_optimal or not np.all(np.isfinite(result.z)):
+        return False
+    qp = scaled.qp
+    return certify(qp, result.z, _or_zeros(result.y_eq, qp.Aeq.shape[0]), _or_zeros(result.y_ineq, qp.Aineq.shape[0]),
+                   _or_zeros(result.mu, qp.n), convexity, CERTIFICATE_TOL).certified
 
 
 def _or_zeros(v: np.ndarray | None, n: int) -> np.ndarray:

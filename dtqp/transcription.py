@@ -143,6 +143,8 @@ class Transcription:
         self.problem = problem
         self._patterns: dict[str, _Pattern] = {}
         self._backends: dict[str, Backend] = {}
+        #: the last equilibration per scaling option (reused by :func:`dtqp.solve` on re-solves)
+        self.scaling_cache: dict[str, Any] = {}
         start = time.perf_counter()
         self.qp = self._build(problem)
         self.transcribe_time = time.perf_counter() - start
