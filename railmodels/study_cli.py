@@ -16,6 +16,7 @@ import numpy as np
 import dtqp
 
 from .cli import Subcommand, _out_dir, _write_json, register
+from .simultaneous import default_nlp_method
 from .studies import CaseResult, LQCase, StudyConfig, check_orderings, secondary_study
 
 QUICK = {"nt": 41, "horizon": 0.4}
@@ -31,6 +32,8 @@ def _configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quick", action="store_true", help="a coarse mesh and short horizon (seconds)")
     p.add_argument("--no-nlp", action="store_true",
                    help="skip the simultaneous NLP cases (S1 simultaneous, S2, S3): QP cases only")
+    p.add_argument("--trust-constr", action="store_true",
+                   help="run the NLP cases with scipy trust-constr when IPOPT is not installed (slow)")
     p.add_argument("--no-plot", action="store_true", help="do not write the PNG figures")
 
 
@@ -56,8 +59,10 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
     out = _out_dir(args)
     cfg = config_from_args(args)
     start = time.perf_counter()
-    cases = secondary_study(cfg, nlp=not args.no_nlp, verbose=0 if args.quiet else 1)
+    nlp, skipped = nlp_plan(args, ("S1_simultaneous", "S2", "S3"))
+    cases = secondary_study(cfg, nlp=nlp, verbose=0 if args.quiet else 1)
     data = study_data(cfg, cases, "S", time.perf_counter() - start)
+    data["cases"].update(skipped)
     orderings = data["orderings"]
     _write_json(out / "results.json", data)
     if not args.no_plot:
@@ -67,6 +72,23 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
         for o in orderings:
             print(f"  {o['ordering']:30s} {'holds' if o['holds'] else 'FAILS'}  ({o['reason']})")
     return data
+
+
+def nlp_plan(args: argparse.Namespace, names: tuple[str, ...]) -> tuple[bool, dict[str, dict[str, Any]]]:
+    """Whether to run the NLP cases, and the results.json entries of the ones skipped.
+
+    Without IPOPT the NLPs are skipped (scipy trust-constr takes tens of minutes on the 17-DOF car) unless
+    ``--trust-constr`` asks for them; a skipped case is recorded with status ``"skipped"`` and the reason.
+    """
+    if args.no_nlp or default_nlp_method() == "ipopt" or args.trust_constr:
+        return not args.no_nlp, {}
+    reason = ("IPOPT (cyipopt) is not installed: the simultaneous NLPs were skipped; install the [ipopt] extra "
+              "(needs the system package coinor-libipopt-dev), or pass --trust-constr to run them with scipy "
+              "trust-constr (much slower)")
+    if not args.quiet:
+        print(f"rail-codesign: {reason}")
+    return False, {name: {"objective": None, "plant": None, "status": "skipped", "solve_time": 0.0,
+                          "reason": reason} for name in names}
 
 
 def study_data(cfg: StudyConfig, cases: dict[str, CaseResult], prefix: str, total_time: float) -> dict[str, Any]:

@@ -28,7 +28,7 @@ from typing import Any
 
 from .cli import Subcommand, _out_dir, _write_json, register
 from .studies import PRIMARY, CaseResult, StudyConfig, plant_study
-from .study_cli import _configure, case_outputs, config_from_args, study_data, table
+from .study_cli import _configure, case_outputs, config_from_args, nlp_plan, study_data, table
 
 
 @dataclass(frozen=True)
@@ -119,8 +119,11 @@ def _runner(model: str):
         out = _out_dir(args)
         cfg = replace(config_from_args(args), model=model)
         start = time.perf_counter()
-        cases = primary_table(cfg, nlp=not args.no_nlp, mr=not args.no_mr, verbose=0 if args.quiet else 1)
+        p = spec.prefix
+        nlp, skipped = nlp_plan(args, (f"{p}1_simultaneous", f"{p}2", f"{p}3"))
+        cases = primary_table(cfg, nlp=nlp, mr=not args.no_mr, verbose=0 if args.quiet else 1)
         data = study_data(cfg, cases, spec.prefix, time.perf_counter() - start)
+        data["cases"].update(skipped)
         data["table"] = spec.title
         if not args.no_plot:
             data["figures"] = write_table_figures(cfg, spec, cases, out)

@@ -72,3 +72,14 @@ def test_study_command_writes_results_and_figures(tmp_path, capsys):
     for png in ("fig4_10_damper_forces.png", "fig4_11_index_integrand.png", "fig4_7_carbody_accelerations.png"):
         assert (tmp_path / png).stat().st_size > 0
     assert "S1_nested" in capsys.readouterr().out
+
+
+def test_study_without_ipopt_skips_the_nlp_cases_with_a_reason(tmp_path, monkeypatch, capsys):
+    import railmodels.study_cli as study_cli
+    monkeypatch.setattr(study_cli, "default_nlp_method", lambda: "trust-constr")
+    main(["study", "--nt", "21", "--horizon", "0.2", "--no-plot", "--out", str(tmp_path)])
+    data = json.loads((tmp_path / "results.json").read_text())
+    for name in ("S1_simultaneous", "S2", "S3"):
+        assert data["cases"][name]["status"] == "skipped" and "IPOPT" in data["cases"][name]["reason"]
+    assert data["cases"]["S1_nested"]["status"] == "optimal"
+    assert "--trust-constr" in capsys.readouterr().out
