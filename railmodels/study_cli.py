@@ -157,6 +157,20 @@ def case_integrand(cfg: StudyConfig, name: str, case: CaseResult) -> np.ndarray:
     return np.einsum("ni,ij,nj->n", r, data.W, r)
 
 
+def _label(ax: Any, ylabel: str) -> None:
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel(ylabel)
+    ax.legend(fontsize=8)
+
+
+def _save_figure(fig: Any, path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def write_figures(cfg: StudyConfig, cases: dict[str, CaseResult], out: Path) -> None:
     import matplotlib
     import matplotlib.pyplot as plt
@@ -178,20 +192,14 @@ def write_figures(cfg: StudyConfig, cases: dict[str, CaseResult], out: Path) -> 
         axes[0].legend(fontsize=8)
         axes[-1].set_xlabel("t [s]")
         fig.suptitle(ylabel)
-        fig.tight_layout()
-        fig.savefig(out / filename, dpi=110)
-        plt.close(fig)
+        _save_figure(fig, out / filename)
     fig, ax = plt.subplots(figsize=(8, 3))
     for name, c in cases.items():
         if c.solution is None or not c.solution.status.is_optimal:
             continue
         ax.semilogy(c.solution.t, np.maximum(case_integrand(cfg, name, c), 1e-16), label=name)
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel("index integrand")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out / "fig4_11_index_integrand.png", dpi=110)
-    plt.close(fig)
+    _label(ax, "index integrand")
+    _save_figure(fig, out / "fig4_11_index_integrand.png")
     fig, ax = plt.subplots(figsize=(8, 3))
     vax = None
     for name, c in cases.items():
@@ -204,12 +212,8 @@ def write_figures(cfg: StudyConfig, cases: dict[str, CaseResult], out: Path) -> 
                 continue
             label = "c [N s/m]" if _kind(name, c) == "damper" else "u [N]"
             ax.plot(c.solution.t, c.solution.U[:, 0], label=f"{name}: {label}, slot sy_t1_r")
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel("control")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out / "controls.png", dpi=110)
-    plt.close(fig)
+    _label(ax, "control")
+    _save_figure(fig, out / "controls.png")
 
 
 register(Subcommand("study", "the S1-S5 co-design study of the 17-DOF car (thesis Table 4.3)", _configure, _run))
