@@ -22,7 +22,8 @@ from .studies import CaseResult, LQCase, StudyConfig, check_orderings, secondary
 QUICK = {"nt": 41, "horizon": 0.4}
 
 
-def _configure(p: argparse.ArgumentParser) -> None:
+def _configure(p: argparse.ArgumentParser, nlp: bool = True) -> None:
+    """The options shared by ``study`` and the table / trade-off subcommands (``nlp``: those with NLP cases)."""
     p.add_argument("--nt", type=int, default=None, help="mesh points (default 101; 41 with --quick)")
     p.add_argument("--horizon", type=float, default=None, help="horizon T [s] (default 1; 0.4 with --quick)")
     p.add_argument("--speed", type=float, default=None, help="speed [m/s] (default: the study speed, 80)")
@@ -30,10 +31,11 @@ def _configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--solver", default=None, help="dtqp backend for the QP cases (default: dtqp's choice)")
     p.add_argument("--force-bound", type=float, default=None, help="actuator force limit [N] (default none)")
     p.add_argument("--quick", action="store_true", help="a coarse mesh and short horizon (seconds)")
-    p.add_argument("--no-nlp", action="store_true",
-                   help="skip the simultaneous NLP cases (S1 simultaneous, S2, S3): QP cases only")
-    p.add_argument("--trust-constr", action="store_true",
-                   help="run the NLP cases with scipy trust-constr when IPOPT is not installed (slow)")
+    if nlp:
+        p.add_argument("--no-nlp", action="store_true",
+                       help="skip the simultaneous NLP cases (S1 simultaneous, S2, S3): QP cases only")
+        p.add_argument("--trust-constr", action="store_true",
+                       help="run the NLP cases with scipy trust-constr when IPOPT is not installed (slow)")
     p.add_argument("--no-plot", action="store_true", help="do not write the PNG figures")
 
 

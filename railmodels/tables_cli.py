@@ -144,7 +144,7 @@ for _spec in TABLES.values():
 
 # --------------------------------------------------------------------------- tradeoff
 def _configure_tradeoff(p: argparse.ArgumentParser) -> None:
-    _configure(p)
+    _configure(p, nlp=False)  # QPs only: --no-nlp / --trust-constr would do nothing here
     p.add_argument("--nested", action="store_true",
                    help="also the nested co-design optimum (k_sx, k_sy, k_sz) at every force bound")
     p.add_argument("--fractions", type=float, nargs="+", default=None,

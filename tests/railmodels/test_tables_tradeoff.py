@@ -129,3 +129,11 @@ def test_tradeoff_command_rejects_a_force_bound(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["tradeoff", "--quick", "--force-bound", "100", "--out", str(tmp_path)])
     assert "--force-bound must not be given to tradeoff" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("flag", ["--no-nlp", "--trust-constr"])
+def test_tradeoff_command_has_no_nlp_options(tmp_path, capsys, flag):
+    """The trade-off solves QPs only: the NLP switches of ``study`` are not silently accepted."""
+    with pytest.raises(SystemExit) as exc:
+        main(["tradeoff", "--quick", flag, "--out", str(tmp_path)])
+    assert exc.value.code == 2 and f"unrecognized arguments: {flag}" in capsys.readouterr().err
