@@ -243,6 +243,35 @@ class MultiphaseTranscription:
             rows.append(r + row_off)
         return np.concatenate(states), np.concatenate(rows)
 
+    def update(self, problem: MultiphaseProblem) -> QPData:
+        """Transcribe a multiphase problem with the same phases (dimensions, horizons) on the same meshes,
+        reusing every phase's sparsity patterns (:meth:`Transcription.update`); the linkage rows are rebuilt
+        from ``problem`` (they may change values, not their number per link).
+
+        Raises
+        ------
+        ValidationError
+            If the number of phases or of linkage rows differs, or a phase cannot be updated.
+        """
+        if not isinstance(problem, MultiphaseProblem):
+            raise ValidationError(f"problem must be a MultiphaseProblem; got {type(problem).__name__}")
+        if len(problem.phases) != len(self.phases):
+            raise ValidationError(f"update needs {len(self.phases)} phases, as transcribed; got {len(problem.phases)}")
+        old = [(link.phase, link.kind, link.n_rows) for link in self.problem.linkage]
+        new = [(link.phase, link.kind, link.n_rows) for link in problem.linkage]
+        if new != old:
+            raise ValidationError(f"update needs the same linkage (phase, kind, rows) {old}; got {new}")
+        start = time.perf_counter()
+        for k, (tr, ph) in enumerate(zip(self.phases, problem.phases)):
+            try:
+                tr.update(ph.problem)
+            except ValidationError as exc:
+                raise ValidationError(f"phase {k}: {exc}") from exc
+        self.problem = problem
+        self.qp = self._stack([tr.qp for tr in self.phases])
+        self.transcribe_time = time.perf_counter() - start
+        return self.qp
+
     # -- stacking ----------------------------------------------------------------------------------
     def assemble(self, problems: Sequence[LQProblem]) -> QPData:
         """The stacked QP of one problem per phase (same dimensions and meshes), without changing ``self.qp``."""

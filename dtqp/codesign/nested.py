@@ -32,6 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..backends.base import Status
 from ..errors import ValidationError
+from ..multiphase import MultiphaseProblem, MultiphaseTranscription
 from ..problem import LQProblem
 from ..sensitivity import ProblemDerivative, objective_gradient
 from ..solution import Solution
@@ -39,7 +40,8 @@ from ..solve import solve
 from ..transcription import Transcription
 from .sweep import sweep
 
-Build = Callable[[NDArray[np.float64]], "LQProblem | tuple[LQProblem, Sequence[ProblemDerivative]]"]
+#: ``θ -> problem`` or ``θ -> (problem, derivatives)``, the problem an LQProblem or a MultiphaseProblem
+Build = Callable[[NDArray[np.float64]], Any]
 OUTER_METHODS = ("L-BFGS-B", "SLSQP", "trust-constr")
 
 
@@ -133,7 +135,10 @@ class NestedCodesign:
     Parameters
     ----------
     build : ``θ -> LQProblem`` or ``θ -> (LQProblem, [ProblemDerivative per θ_i])``; the derivatives are
-        needed for ``gradient="exact"``. All candidates must give problems of the same structure.
+        needed for ``gradient="exact"``. All candidates must give problems of the same structure. A
+        :class:`~dtqp.multiphase.MultiphaseProblem` works the same way (one
+        :class:`~dtqp.multiphase.MultiphaseTranscription`, updated per candidate), with one
+        ``{phase index: ProblemDerivative}`` dict per ``θ_i``.
     theta0 : start (natural scale) — its problem fixes the transcription structure.
     transcription : keyword arguments of :class:`~dtqp.transcription.Transcription` (``nt``, ``defects``, ...).
     solve_options : keyword arguments of :func:`dtqp.solve` (``solver``, ``options``, ``scaling``).
@@ -144,21 +149,22 @@ class NestedCodesign:
         self.build = build
         self.theta0 = np.asarray(theta0, dtype=float)
         problem, _ = self._problem(self.theta0)
-        self.transcription = Transcription(problem, **(transcription or {}))
+        kind = MultiphaseTranscription if isinstance(problem, MultiphaseProblem) else Transcription
+        self.transcription = kind(problem, **(transcription or {}))
         self.solve_options = dict(solve_options or {})
         self.warm_start = warm_start
         self.cache: dict[tuple[float, ...], tuple[float, NDArray | None, Solution]] = {}
         self.history: list[HistoryRecord] = []
         self._last: Solution | None = None
 
-    def _problem(self, theta: NDArray) -> tuple[LQProblem, Sequence[ProblemDerivative] | None]:
+    def _problem(self, theta: NDArray) -> tuple[LQProblem | MultiphaseProblem, Sequence[Any] | None]:
         out = self.build(theta)
-        if isinstance(out, LQProblem):
+        if isinstance(out, (LQProblem, MultiphaseProblem)):
             return out, None
         problem, derivatives = out
-        if not isinstance(problem, LQProblem) or len(derivatives) != theta.size:
-            raise ValidationError(f"build must return an LQProblem or (LQProblem, {theta.size} ProblemDerivatives); "
-                                  f"got {type(problem).__name__} with {len(derivatives)} derivatives")
+        if not isinstance(problem, (LQProblem, MultiphaseProblem)) or len(derivatives) != theta.size:
+            raise ValidationError(f"build must return an LQProblem or a MultiphaseProblem, or (problem, {theta.size} "
+                                  f"derivatives); got {type(problem).__name__} with {len(derivatives)} derivatives")
         return problem, derivatives
 
     def evaluate(self, theta: ArrayLike, gradient: bool = True) -> tuple[float, NDArray | None, Solution]:

@@ -149,3 +149,31 @@ def test_nested_and_simultaneous_codesign_agree():
     assert sim.objective == pytest.approx(nested.objective, rel=1e-7)
     np.testing.assert_allclose(sim.P * [1e4, 1e3], nested.theta, rtol=1e-4)
     assert nested.objective <= sim.objective * (1 + 1e-9)  # the nested inner optimum is global
+
+
+def test_nested_codesign_of_a_multiphase_problem():
+    """Two spring stiffnesses, one per phase (a spring-mass driven to rest over [0, 1] and [1, 2.5], an input
+    bound active): the exact-gradient loop on one updated MultiphaseTranscription agrees with differences."""
+    from dtqp.multiphase import MultiphaseProblem
+
+    def phase(t0, tf, k, bounds):
+        return dtqp.LQProblem(t0, tf, A=[[0, 1], [-k, -0.4]], B=[[0], [1]],
+                              lagrange=[("x", "x", np.diag([10.0, 1.0])), ("u", "u", [[0.1]])],
+                              bounds=[("u", [-0.3], [0.3]), *bounds])
+
+    link = {"phase": 0, "type": "eq", "b": [0.0, 0.0], "terms_left": [{"var": "xf", "coef": -np.eye(2)}],
+            "terms_right": [{"var": "x0", "coef": np.eye(2)}]}
+    dA = dtqp.ProblemDerivative(A=[[0, 0], [-1, 0]])
+
+    def build(theta):
+        problem = MultiphaseProblem([phase(0, 1, theta[0], [("x0", [0.1, 0], [0.1, 0])]),
+                                     phase(1, 2.5, theta[1], [])], [link])
+        return problem, [{0: dA}, {1: dA}]
+
+    runs = {g: nested_codesign(build, [1.0, 1.0], [(0.2, 5.0)] * 2, gradient=g, transcription={"nt": 41})
+            for g in ("exact", "fd")}
+    exact = runs["exact"]
+    assert exact.success and exact.inner.certificate.certified and len(exact.inner.phases) == 2
+    assert exact.objective == pytest.approx(runs["fd"].objective, rel=1e-7)
+    np.testing.assert_allclose(exact.theta, runs["fd"].theta, rtol=1e-3)
+    assert exact.n_inner_solves < runs["fd"].n_inner_solves

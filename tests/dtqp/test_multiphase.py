@@ -125,6 +125,27 @@ def test_envelope_gradient_through_the_phases():
         dtqp.objective_gradient(tr, sol, [dA])
 
 
+
+def test_update_reuses_the_phase_patterns_and_matches_a_fresh_transcription():
+    tr = dtqp.MultiphaseTranscription(_springs(1.0, 1.0), nt=31, defects="HS")
+    first = dtqp.solve(tr)
+    patterns = [dict(ph._patterns) for ph in tr.phases]
+    qp = tr.update(_springs(2.0, 0.5))
+    assert qp is tr.qp and tr.problem.phases[0].problem.A.value[1, 0] == -2.0
+    assert all(ph._patterns[key] is pat[key] for ph, pat in zip(tr.phases, patterns) for key in pat)
+    again = dtqp.solve(tr)
+    fresh = dtqp.solve(dtqp.MultiphaseTranscription(_springs(2.0, 0.5), nt=31, defects="HS"))
+    assert again.certificate.certified and abs(again.objective - first.objective) > 1e-3
+    assert again.objective == pytest.approx(fresh.objective, rel=1e-10)
+    np.testing.assert_allclose(again.z, fresh.z, atol=1e-9)
+    with pytest.raises(dtqp.ValidationError, match="update needs 2 phases"):
+        tr.update(MultiphaseProblem([*_springs(1.0, 1.0).phases, _springs(1.0, 1.0).phases[1]]))
+    with pytest.raises(dtqp.ValidationError, match=r"update needs the same linkage \(phase, kind, rows\)"):
+        tr.update(MultiphaseProblem(_springs(1.0, 1.0).phases))
+    with pytest.raises(dtqp.ValidationError, match="phase 1: update needs the same dimensions"):
+        bad = _springs(1.0, 1.0)
+        tr.update(MultiphaseProblem([bad.phases[0], bad.phases[1].problem.replace(tf=3.0)], bad.linkage))
+
 def _split(problem, cut):
     """The problem on [t0, cut] and [cut, tf], its initial bounds in the first, final ones in the second."""
     first = problem.replace(tf=cut, bounds=[b for b in problem.bounds if b.var not in ("xf", "uf")],
