@@ -88,6 +88,31 @@ class StudyConfig:
                 "nt": self.nt, "force_bound": self.force_bound, "defects": "TR", "quadrature": "CTR"}
 
 
+class _TimeMemo:
+    """``fn(t)`` remembered for the last few time vectors (by value), returned read-only.
+
+    A nested co-design evaluates the same track inputs on the same mesh for every candidate plant, every
+    objective term and every gradient; the track sums cost ~1 ms per call at nt = 1000.
+    """
+
+    def __init__(self, fn: Any, size: int = 4) -> None:
+        self.fn, self.size = fn, size
+        self._values: dict[bytes, Any] = {}
+
+    def __call__(self, t: Any) -> Any:
+        t = np.asarray(t, dtype=float)
+        key = t.shape.__repr__().encode() + t.tobytes()
+        value = self._values.get(key)
+        if value is None:
+            value = self.fn(t)
+            for array in value if isinstance(value, tuple) else (value,):
+                array.setflags(write=False)
+            if len(self._values) >= self.size:
+                self._values.pop(next(iter(self._values)))
+            self._values[key] = value
+        return value
+
+
 class LQCase:
     """The LQ problem of an active (or uncontrolled passive) vehicle for plant vectors θ, with derivatives.
 
@@ -105,16 +130,18 @@ class LQCase:
         self.plant = tuple(plant)
         self.track = make_track(cfg.track)
         model, track = self.model, self.track
-        self.disturbance = lambda t: model.state_disturbance(track, np.asarray(t))[:, :, None]
+        # the track inputs depend on t only: every candidate plant (and every term) samples the same meshes
+        self._inputs = _TimeMemo(lambda t: model.disturbance(track, t))
+        self.disturbance = _TimeMemo(lambda t: model.state_disturbance(track, t)[:, :, None])
 
     def theta_dict(self, theta: Sequence[float]) -> dict[str, float]:
         return dict(zip(self.plant, map(float, theta)))
 
     def _offset(self, F: np.ndarray, Fd: np.ndarray):
-        model, track = self.model, self.track
+        inputs = self._inputs
 
         def e(t: np.ndarray) -> np.ndarray:
-            w, wd = model.disturbance(track, np.asarray(t))
+            w, wd = inputs(t)
             return (w @ F.T + wd @ Fd.T)[:, :, None]
         return e
 
