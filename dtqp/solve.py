@@ -6,8 +6,8 @@ solution when the problem is equality-constrained or its inequalities are inacti
 the QP, stated in the result's message, to the generic choice: the direct sparse KKT solve for
 equality-constrained problems, PIQP (when installed) else Clarabel when there are inequalities or bounds,
 Clarabel for linear programs. When the default backend does not reach an
-optimum, the solve is repeated once with Clarabel and the result's message says so (a named ``solver`` is
-never replaced). Every solve is checked for convexity first (a problem whose Hessian is not
+optimum, or its optimum does not certify, the solve is repeated once with Clarabel and the result's message
+says so (a named ``solver`` is never replaced). Every solve is checked for convexity first (a problem whose Hessian is not
 PSD on the feasible subspace raises :class:`~dtqp.errors.NonConvexError`) and certified afterwards on the
 unscaled QP.
 """
@@ -146,6 +146,7 @@ def solve(problem: LQProblem | MultiphaseProblem | Transcription | MultiphaseTra
     if reuse is not None and (reuse.d.size, reuse.e_eq.size, reuse.e_ineq.size) != (qp.n, qp.Aeq.shape[0],
                                                                                      qp.Aineq.shape[0]):
         reuse = None
+    chosen = name
     for attempt in ((reuse, None) if reuse is not None else (None,)):
         t0 = time.perf_counter()
         user_scale, user_shift = scaling.variable_scale(tr.layout)
@@ -155,13 +156,13 @@ def solve(problem: LQProblem | MultiphaseProblem | Transcription | MultiphaseTra
         warm = None if warm_start is None else WarmStart(scaled.scale_point(warm_start.z))
         timings["setup"] = time.perf_counter() - t0
         result: BackendResult = backend.solve(scaled.qp, opts, warm)
-        if solver is None and not result.status.is_optimal and name != FALLBACK_SOLVER:
-            first = f"default backend {name} returned {result.status.value}; fell back to {FALLBACK_SOLVER}"
-            logger.info("dtqp: %s", first)
-            name = FALLBACK_SOLVER
-            result = tr.backend(name).solve(scaled.qp, opts, None)
-            result.message = "; ".join(filter(None, [first, result.message]))
-        if attempt is None or _certified(scaled, result, convexity):
+        name, certified = chosen, _certified(scaled, result, convexity)
+        if attempt is not None and result.status.is_optimal and not certified:
+            logger.info("dtqp: the reused equilibration did not certify; re-solving with a fresh one")
+            continue
+        if solver is None and not certified and name != FALLBACK_SOLVER:
+            result, name, certified = _fall_back(tr, scaled, result, name, opts, convexity)
+        if certified or attempt is None:
             break
         logger.info("dtqp: the reused equilibration did not certify; re-solving with a fresh one")
     tr.scaling_cache[repr(scaling)] = scaled
@@ -190,6 +191,23 @@ def solve(problem: LQProblem | MultiphaseProblem | Transcription | MultiphaseTra
         print(f"dtqp: {sol.status.value}, objective {sol.objective:.10g}, {name}, "
               f"{timings['total'] * 1e3:.1f} ms, certified: {certificate.certified}")
     return sol
+
+
+def _fall_back(tr: Transcription | MultiphaseTranscription, scaled: Any, result: BackendResult, name: str,
+               opts: SolverOptions, convexity: Convexity) -> tuple[BackendResult, str, bool]:
+    """Repeat a default-backend solve that is not certified (failed, or optimal by its own criteria but not
+    by the certificate) with :data:`FALLBACK_SOLVER`; keep the first result unless the fallback does better."""
+    what = result.status.value if not result.status.is_optimal else f"{result.status.value} but not certified"
+    first = f"default backend {name} returned {what}; fell back to {FALLBACK_SOLVER}"
+    logger.info("dtqp: %s", first)
+    other = tr.backend(FALLBACK_SOLVER).solve(scaled.qp, opts, None)
+    certified = _certified(scaled, other, convexity)
+    if certified or not result.status.is_optimal:
+        other.message = "; ".join(filter(None, [first, other.message]))
+        return other, FALLBACK_SOLVER, certified
+    result.message = "; ".join(filter(None, [result.message, f"{FALLBACK_SOLVER} did not certify either "
+                                             f"({other.status.value})"]))
+    return result, name, False
 
 
 def _certified(scaled: Any, result: BackendResult, convexity: Convexity) -> bool:

@@ -132,3 +132,31 @@ def test_verbose_prints_one_line(capsys):
 def test_silent_by_default(capsys):
     dtqp.solve(spring_problem(), nt=20)
     assert capsys.readouterr().out == ""
+
+
+def test_default_backend_optimum_that_does_not_certify_falls_back_to_clarabel(monkeypatch):
+    """A default backend that reports "optimal" for a wrong point (as the kkt solve can on ill-conditioned
+    rail QPs) is not trusted: the certificate fails, and the solve is repeated with Clarabel."""
+    import importlib
+
+    from dtqp.backends.kkt_ import KKTBackend
+
+    solve_module = importlib.import_module("dtqp.solve")
+    problem = dtqp.LQProblem(0, 1, A=[[0, 1], [0, 0]], B=[[0], [1]], lagrange=[("u", "u", [[1.0]])],
+                             bounds=[("x0", [0, 0], [0, 0]), ("xf", [1, 0], [1, 0])])
+    exact = dtqp.solve(problem, nt=21, solver="kkt")
+    original = KKTBackend.solve
+
+    def wrong(self, qp, options=None, warm_start=None):
+        result = original(self, qp, options, warm_start)
+        result.z = result.z * 1.01  # still "optimal" by the backend's own account
+        return result
+
+    monkeypatch.setattr(KKTBackend, "solve", wrong)
+    monkeypatch.setattr(solve_module, "default_solver", lambda tr: "kkt")
+    sol = dtqp.solve(problem, nt=21)
+    assert sol.backend == "clarabel" and sol.certificate.certified
+    assert "default backend kkt returned optimal but not certified; fell back to clarabel" in sol.message
+    assert sol.objective == pytest.approx(exact.objective, rel=1e-7)
+    named = dtqp.solve(problem, nt=21, solver="kkt")  # a named solver is never replaced
+    assert named.backend == "kkt" and not named.certificate.certified
