@@ -83,35 +83,42 @@ class StackedAffine:
             return np.zeros(0, np.intp), np.zeros(0, np.intp), np.zeros(0)
         return np.concatenate(rows), np.concatenate(cols), np.concatenate(vals)
 
-    def csr(self, n_cols: int) -> sp.csr_matrix:
-        """The linear part as a CSR matrix built directly, without sorting or summing duplicates.
+    def csc(self, n_cols: int) -> sp.csc_matrix:
+        """The linear part as a canonical CSC matrix, built without a general sort or duplicate summation.
 
-        Every row holds the same entries (one per identity block, ``n_b`` per coefficient block), so
-        ``indptr`` is regular and the data are the concatenated blocks. Only valid when no two blocks of a
-        sample refer to the same variable (true for defects: ``x_k, x_{k+1}, u_k, ...`` are distinct). A map
-        with scattered entries goes through COO (duplicates summed).
+        A coefficient block puts, for sample ``s`` and its variable ``j``, one *run* into column
+        ``index[s, j]``: the ``dim`` consecutive rows of sample ``s`` with values ``coef[s, :, j]``. Only the
+        runs are ordered (by column, then sample) and each block is scattered into place in one pass. Only
+        valid when no two blocks of a sample refer to the same variable (true for defects: ``x_k, x_{k+1},
+        u_k, ...`` are distinct). A map with identity blocks or scattered entries goes through COO
+        (duplicates summed).
         """
         ns, dim = self.n_samples, self.dim
-        if self.entries:
+        shape = (ns * dim, n_cols)
+        if self.entries or any(coef is None for coef in self.coefs):
             rows, cols, vals = self.coo()
-            m = sp.coo_matrix((vals, (rows, cols)), shape=(ns * dim, n_cols)).tocsr()
+            m = sp.coo_matrix((vals, (rows, cols)), shape=shape).tocsc()
             m.sum_duplicates()
             return m
-        vals, cols = [], []
+        if not self.coefs:
+            return sp.csc_matrix(shape)
+        cols = np.concatenate(self.indices, axis=1).ravel()
+        samples = np.repeat(np.arange(ns), cols.size // ns)
+        order = np.argsort(cols * ns + samples)
+        position = np.empty_like(order)  # run -> its place in column order
+        position[order] = np.arange(order.size)
+        position = position.reshape(ns, -1)
+        data = np.empty((order.size, dim), np.result_type(*self.coefs))
+        first = 0
         for coef, index in zip(self.coefs, self.indices):
-            if coef is None:
-                vals.append(np.ones((ns, dim, 1)))
-                cols.append(index[:, :, None])
-            else:
-                vals.append(np.broadcast_to(coef, (ns, dim, index.shape[1])))
-                cols.append(np.broadcast_to(index[:, None, :], (ns, dim, index.shape[1])))
-        width = sum(v.shape[2] for v in vals)
-        data = np.concatenate(vals, axis=2).reshape(-1) if vals else np.zeros(0)
-        indices = (np.concatenate(cols, axis=2).reshape(-1) if cols else np.zeros(0)).astype(np.int32)
-        indptr = np.arange(0, ns * dim * width + 1, max(width, 1), dtype=np.int32)[:ns * dim + 1]
-        if width == 0:
-            indptr = np.zeros(ns * dim + 1, dtype=np.int32)
-        return sp.csr_matrix((data, indices, indptr), shape=(ns * dim, n_cols))
+            nb = index.shape[1]
+            data[position[:, first:first + nb]] = np.swapaxes(np.broadcast_to(coef, (ns, dim, nb)), 1, 2)
+            first += nb
+        index_dtype = np.int32 if max(data.size, *shape) < np.iinfo(np.int32).max else np.int64
+        indices = (samples[order].astype(index_dtype)[:, None] * dim + np.arange(dim, dtype=index_dtype)).ravel()
+        indptr = np.zeros(n_cols + 1, index_dtype)
+        np.cumsum(np.bincount(cols, minlength=n_cols) * dim, out=indptr[1:])
+        return sp.csc_matrix((data.ravel(), indices, indptr), shape=shape)
 
     def evaluate(self, z: NDArray) -> NDArray:
         """The values ``(n_samples, dim)`` at a decision vector ``z``."""
@@ -193,7 +200,10 @@ class LinearCombination:
         return LinearCombination(terms, self.offset + other.offset)
 
     def __sub__(self, other: LinearCombination) -> LinearCombination:
-        return self + other.scale(-1.0)
+        terms = dict(self.terms)
+        for key, value in other.terms.items():
+            terms[key] = terms[key] - value if key in terms else -value
+        return LinearCombination(terms, self.offset - other.offset)
 
     def scale(self, factor: NDArray | float) -> LinearCombination:
         """Multiply by a scalar or by a per-sample scalar ``(n_s,)``."""

@@ -49,23 +49,77 @@ class _Pattern:
     def __init__(self, rows: NDArray[np.intp], cols: NDArray[np.intp], shape: tuple[int, int]) -> None:
         self.rows, self.cols, self.shape = rows, cols, shape
         self._position: NDArray[np.intp] | None = None
+        self._indptr: NDArray | None = None
+        self._indices: NDArray | None = None
 
     def same_structure(self, rows: NDArray[np.intp], cols: NDArray[np.intp], shape: tuple[int, int]) -> bool:
         return shape == self.shape and np.array_equal(rows, self.rows) and np.array_equal(cols, self.cols)
 
     def matrix(self, values: NDArray) -> sp.csc_matrix:
+        if self._indptr is None:
+            # first build: let scipy sum duplicates (fast); the scatter map is made on first reuse
+            m = sp.coo_matrix((values, (self.rows, self.cols)), shape=self.shape).tocsc()
+            m.sum_duplicates()
+            self._indptr, self._indices = m.indptr, m.indices
+            return m
         if self._position is None:
-            if not hasattr(self, "_indptr"):
-                # first build: let scipy sum duplicates (fast); the scatter map is made on first reuse
-                m = sp.coo_matrix((values, (self.rows, self.cols)), shape=self.shape).tocsc()
-                m.sum_duplicates()
-                self._indptr, self._indices = m.indptr, m.indices
-                return m
             keys = np.repeat(np.arange(self.shape[1], dtype=np.int64), np.diff(self._indptr)) \
                 * self.shape[0] + self._indices
             self._position = np.searchsorted(keys, self.cols.astype(np.int64) * self.shape[0] + self.rows)
         data = accumulate(self._position, values, self._indices.size)
         return sp.csc_matrix((data, self._indices, self._indptr), shape=self.shape)
+
+
+class _SymmetricPattern(_Pattern):
+    """:class:`_Pattern` for the symmetric part ``(S + Sᵀ)/2`` of the summed entries ``S``, exactly symmetric.
+
+    ``S_ij + S_ji`` and ``S_ji + S_ij`` are the same floating-point sum, whatever order the duplicates of each
+    were summed in. When the pattern of ``S`` is symmetric (a Hessian's is: every entry comes with its mirror
+    image) the transpose only permutes the values, by a permutation made once; otherwise scipy adds the
+    transpose. Explicit zeros are dropped, so that a variable the objective does not involve keeps an empty
+    column.
+    """
+
+    def __init__(self, rows: NDArray[np.intp], cols: NDArray[np.intp], shape: tuple[int, int]) -> None:
+        super().__init__(rows, cols, shape)
+        self._transpose: NDArray[np.intp] | None = None
+        self._checked = False
+
+    def matrix(self, values: NDArray) -> sp.csc_matrix:
+        S = super().matrix(values)
+        if not self._checked:
+            self._transpose, self._checked = _transpose_permutation(S), True
+        if self._transpose is None:
+            return ((S + S.T) * 0.5).tocsc()  # scipy drops the zeros of a sum
+        data = (S.data + S.data[self._transpose]) * 0.5
+        if data.all():
+            return sp.csc_matrix((data, S.indices, S.indptr), shape=S.shape)
+        H = sp.csc_matrix((data, S.indices.copy(), S.indptr.copy()), shape=S.shape)  # the pattern stays cached
+        H.eliminate_zeros()
+        return H
+
+
+def _transpose_permutation(S: sp.csc_matrix) -> NDArray[np.intp] | None:
+    """For a canonical CSC matrix with a symmetric pattern, the position of entry ``(j, i)`` for each entry
+    ``(i, j)`` (so ``Sᵀ`` has the values ``S.data[perm]`` on ``S``'s pattern); ``None`` if the pattern is not
+    symmetric."""
+    # S's CSC arrays read as CSR describe Sᵀ; converting that to CSC sorts the positions into Sᵀ's CSC order
+    T = sp.csr_matrix((np.arange(S.nnz, dtype=S.indices.dtype), S.indices, S.indptr), shape=S.shape).tocsc()
+    symmetric = np.array_equal(T.indptr, S.indptr) and np.array_equal(T.indices, S.indices)
+    return T.data if symmetric else None
+
+
+def _stack_rows(top: sp.csc_matrix, bottom: sp.csc_matrix) -> sp.csc_matrix:
+    """``vstack([top, bottom])`` of canonical CSC matrices, by inserting every column of ``bottom`` after the
+    same column of ``top`` (no conversion of ``top``)."""
+    if bottom.nnz == 0:
+        return sp.csc_matrix((top.data, top.indices, top.indptr), shape=(top.shape[0] + bottom.shape[0],
+                                                                         top.shape[1]))
+    at = np.repeat(top.indptr[1:], np.diff(bottom.indptr))
+    data = np.insert(top.data.astype(np.result_type(top.data, bottom.data), copy=False), at, bottom.data)
+    indices = np.insert(top.indices, at, bottom.indices + top.shape[0])
+    return sp.csc_matrix((data, indices, top.indptr + bottom.indptr),
+                         shape=(top.shape[0] + bottom.shape[0], top.shape[1]))
 
 
 @dataclass
@@ -226,11 +280,14 @@ class Transcription:
                 value = value + y[groups[f"{kind}[{i}]"]] @ residual
         return value
 
-    def _matrix(self, key: str, rows: NDArray, cols: NDArray, vals: NDArray, shape: tuple[int, int]
-                ) -> sp.csc_matrix:
+    def _matrix(self, key: str, rows: NDArray, cols: NDArray, vals: NDArray, shape: tuple[int, int],
+                symmetric: bool = False) -> sp.csc_matrix:
+        """The CSC matrix of COO entries through the pattern cached under ``key`` (symmetric: see
+        :class:`_SymmetricPattern`)."""
+        kind = _SymmetricPattern if symmetric else _Pattern
         pattern = self._patterns.get(key)
         if pattern is None or not pattern.same_structure(rows, cols, shape):
-            pattern = self._patterns[key] = _Pattern(rows, cols, shape)
+            pattern = self._patterns[key] = kind(rows, cols, shape)
         return pattern.matrix(vals)
 
     # -- assembly --------------------------------------------------------------------------------------
@@ -286,9 +343,9 @@ class Transcription:
             for acc, piece in zip((hr, hc, hv, gi, gv), pieces[:5]):
                 acc.extend(piece)
             c0 = c0 + pieces[5]
-        cat = (lambda parts, dtype=None: np.concatenate(parts) if parts else np.zeros(0, dtype))
-        H = self._matrix("H", cat(hr, np.intp), cat(hc, np.intp), cat(hv), (n, n))
-        H = ((H + H.T) * 0.5).tocsc()  # exactly symmetric (summation order of duplicates differs across triangles)
+        cat = (lambda parts, dtype=None: np.concatenate(parts, dtype=dtype) if parts else np.zeros(0, dtype))
+        index = np.int32 if n < np.iinfo(np.int32).max else np.intp  # scipy's own index type: no conversion
+        H = self._matrix("H", cat(hr, index), cat(hc, index), cat(hv), (n, n), symmetric=True)
         f = accumulate(cat(gi, np.intp), cat(gv), n)
         # bounds ------------------------------------------------------------------------------------
         lb, ub = np.full(n, -np.inf), np.full(n, np.inf)
@@ -307,7 +364,7 @@ class Transcription:
         # equality rows: defects, fixed variables, linear equalities --------------------------------
         eq, eq_rhs, eq_groups = _Coo.empty(), [], {}
         defects = self.method.affine(disc, lay)
-        defect_rows = defects.csr(n)  # regular rows, assembled directly (the bulk of A_eq)
+        defect_rows = defects.csc(n)  # assembled directly (the bulk of A_eq)
         eq.n_rows = defect_rows.shape[0]  # the other equality rows follow the defects
         eq_groups["defects"] = slice(0, eq.n_rows)
         eq_rhs.append(-defects.offset_or_zero().ravel())
@@ -328,7 +385,7 @@ class Transcription:
                 groups[f"{kind}[{i}]"] = slice(first, coo.n_rows)
         rows, cols, vals = eq.arrays()
         others = self._matrix("Aeq", rows - defect_rows.shape[0], cols, vals, (eq.n_rows - defect_rows.shape[0], n))
-        Aeq = (sp.vstack([defect_rows, others.tocsr()], format="csr") if others.shape[0] else defect_rows).tocsc()
+        Aeq = _stack_rows(defect_rows, others)
         Aineq = self._matrix("Aineq", *ineq.arrays(), (ineq.n_rows, n))
         beq = np.concatenate(eq_rhs) if eq_rhs else np.zeros(0)
         bineq = np.concatenate(ineq_rhs) if ineq_rhs else np.zeros(0)

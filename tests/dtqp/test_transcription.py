@@ -144,6 +144,22 @@ def test_hessian_symmetric_and_pattern_reused_on_update(rng):
     assert tr._patterns["Aeq"]._position is not None
 
 
+def test_symmetric_pattern_exact_with_any_pattern(rng):
+    """(S + Sᵀ)/2 of COO entries is exactly symmetric whether or not their pattern is, on the first build and
+    through the cached scatter map."""
+    from dtqp.transcription import _SymmetricPattern
+    rows, cols = rng.integers(0, 6, 40), rng.integers(0, 6, 40)
+    for r, c in ((rows, cols), (np.concatenate([rows, cols]), np.concatenate([cols, rows]))):
+        pattern = _SymmetricPattern(r, c, (6, 6))
+        for _ in range(3):
+            v = rng.normal(size=r.size)
+            H = pattern.matrix(v)
+            S = np.zeros((6, 6))
+            np.add.at(S, (r, c), v)
+            assert abs(H - H.T).max() == 0 and H.has_canonical_format
+            np.testing.assert_allclose(H.toarray(), (S + S.T) / 2, rtol=1e-14, atol=1e-14)
+
+
 @pytest.mark.parametrize("ordering", ["blocked", "interleaved"])
 @pytest.mark.parametrize("midpoints", [False, True])
 def test_layout_pack_unpack_round_trip(rng, ordering, midpoints):
