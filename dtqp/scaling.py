@@ -111,46 +111,49 @@ def _inv_sqrt(v: NDArray) -> NDArray:
 
 
 class _Entries:
-    """A CSC matrix's entries with their rows and columns, kept in column order and in row order, so that
-    diagonal scaling and the per-column / per-row maxima of Ruiz are plain array passes (``reduceat``)."""
+    """A CSC matrix's magnitudes in column order and (made on first use) in row order, so that diagonal scaling
+    and the per-column / per-row maxima of Ruiz are plain array passes (``reduceat``).
+
+    A diagonal factor comes out of a maximum exactly: ``max_i fl(x_i c) = fl(c max_i x_i)`` because rounding is
+    monotone, so a column maximum of ``|diag(r) M diag(c)|`` gathers only ``r``. Out of a row maximum the row
+    factor comes exactly when it is a power of two (Ruiz's row factors are), so a row maximum gathers only ``c``.
+    """
 
     def __init__(self, M: sp.csc_matrix) -> None:
         self.M = M
-        self.rows = M.indices
-        self.cols = np.repeat(np.arange(M.shape[1]), np.diff(M.indptr))
+        self.counts = np.diff(M.indptr)
         self.abs = np.abs(M.data)
-        self._rows_cache: tuple[NDArray, NDArray, NDArray, NDArray] | None = None
+        self._rows_cache: tuple[NDArray, NDArray, NDArray] | None = None
 
-    def _row_order(self) -> tuple[NDArray, NDArray, NDArray, NDArray]:
-        """Rows, columns, magnitudes and row pointers in row order (made on first use)."""
+    def _row_order(self) -> tuple[NDArray, NDArray, NDArray]:
+        """Columns, magnitudes and row pointers in row order (made on first use)."""
         if self._rows_cache is None:
-            R = self.M.tocsr()
-            self._rows_cache = (np.repeat(np.arange(self.M.shape[0]), np.diff(R.indptr)), R.indices,
-                                np.abs(R.data), R.indptr)
+            R = sp.csc_matrix((self.abs, self.M.indices, self.M.indptr), shape=self.M.shape).tocsr()
+            self._rows_cache = (R.indices, R.data, R.indptr)
         return self._rows_cache
 
     @staticmethod
-    def _segment_max(vals: NDArray, starts: NDArray, counts: NDArray) -> NDArray:
-        out = np.zeros(starts.size)
-        nonempty = counts > 0
+    def _segment_max(vals: NDArray, indptr: NDArray) -> NDArray:
+        out = np.zeros(indptr.size - 1)
+        nonempty = indptr[:-1] < indptr[1:]
         if vals.size:
-            out[nonempty] = np.maximum.reduceat(vals, starts[nonempty])
+            out[nonempty] = np.maximum.reduceat(vals, indptr[:-1][nonempty])
         return out
 
     def col_max(self, r: NDArray, c: NDArray) -> NDArray:
         """Per-column max of ``|diag(r) M diag(c)|``."""
-        vals = self.abs * r[self.rows] * c[self.cols]
-        return self._segment_max(vals, self.M.indptr[:-1], np.diff(self.M.indptr))
+        return c * self._segment_max(self.abs * r[self.M.indices], self.M.indptr)
 
     def row_max(self, r: NDArray, c: NDArray) -> NDArray:
-        """Per-row max of ``|diag(r) M diag(c)|``."""
-        rows, cols, vals, indptr = self._row_order()
-        return self._segment_max(vals * r[rows] * c[cols], indptr[:-1], np.diff(indptr))
+        """Per-row max of ``|diag(r) M diag(c)|`` (``r`` powers of two, see the class docstring)."""
+        cols, vals, indptr = self._row_order()
+        return r * self._segment_max(vals * c[cols], indptr)
 
     def apply(self, r: NDArray, c: NDArray, factor: float = 1.0) -> sp.csc_matrix:
         """``factor · diag(r) M diag(c)`` with the same sparsity pattern (so backends can reuse it)."""
-        data = self.M.data * (factor * r[self.rows] * c[self.cols])
-        return sp.csc_matrix((data, self.M.indices, self.M.indptr), shape=self.M.shape)
+        scale = r[self.M.indices] * factor
+        scale *= np.repeat(c, self.counts)
+        return sp.csc_matrix((self.M.data * scale, self.M.indices, self.M.indptr), shape=self.M.shape)
 
 
 def scale_qp(qp: QPData, scale: NDArray, shift: NDArray, auto: bool = True, iterations: int = 10,
@@ -163,34 +166,42 @@ def scale_qp(qp: QPData, scale: NDArray, shift: NDArray, auto: bool = True, iter
     solve with reused factors does not certify).
     """
     H, Aeq, Ain = (_Entries(sp.csc_matrix(M)) for M in (qp.H, qp.Aeq, qp.Aineq))
+    gradient = qp.H @ shift + qp.f
     if reuse is not None:
-        return _apply(qp, H, Aeq, Ain, reuse.d, shift, reuse.e_eq, reuse.e_ineq, reuse.sigma)
+        return _apply(qp, gradient, H, Aeq, Ain, reuse.d, shift, reuse.e_eq, reuse.e_ineq, reuse.sigma)
     d = scale.copy()
     e_eq, e_in = np.ones(qp.Aeq.shape[0]), np.ones(qp.Aineq.shape[0])
+    h_col = None  # column maxima of |D H D| at the current d (Ruiz's last sweep, if it converged)
     if auto:
         for _ in range(iterations):
             # bounds are scaled with their variable (lb / d), so they do not enter the column norms
-            col = np.maximum(H.col_max(d, d), np.maximum(Aeq.col_max(e_eq, d), Ain.col_max(e_in, d)))
+            h_col = H.col_max(d, d)
+            col = np.maximum(h_col, np.maximum(Aeq.col_max(e_eq, d), Ain.col_max(e_in, d)))
             factors = [_pow2(_inv_sqrt(v)) for v in (col, Aeq.row_max(e_eq, d), Ain.row_max(e_in, d))]
             if all(np.all(f == 1.0) for f in factors):
                 break
             d, e_eq, e_in = d * factors[0], e_eq * factors[1], e_in * factors[2]
+            h_col = None
     sigma = 1.0
     if auto:
-        fs = d * (qp.H @ shift + qp.f)
-        typical = max(float(np.mean(H.col_max(d, d))) if H.abs.size else 0.0, float(np.max(np.abs(fs), initial=0)))
+        fs = d * gradient
+        if h_col is None:
+            h_col = H.col_max(d, d)
+        typical = max(float(np.mean(h_col)) if H.abs.size else 0.0, float(np.max(np.abs(fs), initial=0)))
         sigma = float(_pow2(np.clip(1.0 / typical, 1e-6, 1e6))) if typical > 0 else 1.0
-    return _apply(qp, H, Aeq, Ain, d, shift, e_eq, e_in, sigma)
+    return _apply(qp, gradient, H, Aeq, Ain, d, shift, e_eq, e_in, sigma)
 
 
-def _apply(qp: QPData, H: _Entries, Aeq: _Entries, Ain: _Entries, d: NDArray, shift: NDArray, e_eq: NDArray,
-           e_in: NDArray, sigma: float) -> ScaledQP:
-    fs = d * (qp.H @ shift + qp.f)
-    c0 = qp.c0 + float(qp.f @ shift + 0.5 * shift @ (qp.H @ shift)) if np.any(shift) else qp.c0
+def _apply(qp: QPData, gradient: NDArray, H: _Entries, Aeq: _Entries, Ain: _Entries, d: NDArray, shift: NDArray,
+           e_eq: NDArray, e_in: NDArray, sigma: float) -> ScaledQP:
+    """The scaled QP for the factors ``d, e_eq, e_in, sigma`` (``gradient = H s + f`` at the shift ``s``)."""
+    shifted = bool(np.any(shift))
+    fs = d * gradient
+    c0 = qp.c0 + float(qp.f @ shift + 0.5 * shift @ (qp.H @ shift)) if shifted else qp.c0
     scaled = QPData(
         H=H.apply(d, d, sigma), f=sigma * fs, c0=sigma * c0,
-        Aeq=Aeq.apply(e_eq, d), beq=e_eq * (qp.beq - qp.Aeq @ shift),
-        Aineq=Ain.apply(e_in, d), bineq=e_in * (qp.bineq - qp.Aineq @ shift),
+        Aeq=Aeq.apply(e_eq, d), beq=e_eq * (qp.beq - qp.Aeq @ shift if shifted else qp.beq),
+        Aineq=Ain.apply(e_in, d), bineq=e_in * (qp.bineq - qp.Aineq @ shift if shifted else qp.bineq),
         lb=(qp.lb - shift) / d, ub=(qp.ub - shift) / d,
         eq_groups=qp.eq_groups, ineq_groups=qp.ineq_groups, infeasible=qp.infeasible)
     return ScaledQP(scaled, d, shift, e_eq, e_in, sigma)
