@@ -145,7 +145,8 @@ def quadratic_coo(left: StackedAffine, right: StackedAffine, weight: NDArray, sy
     Returns
     -------
     ``(h_rows, h_cols, h_vals, g_index, g_vals, constant)``: Hessian COO pieces of ``H`` (``½ zᵀ H z``
-    convention, i.e. ``H = K + Kᵀ``), gradient pieces and the constant.
+    convention, i.e. ``H = K + Kᵀ``), gradient pieces and the constant. Each piece is an array whose entries
+    in C order are the COO entries (Hessian rows and columns are broadcast views, not copies).
     """
     if left.entries or right.entries:
         raise NotImplementedError("quadratic_coo takes block maps only (no scattered entries)")
@@ -164,9 +165,9 @@ def quadratic_coo(left: StackedAffine, right: StackedAffine, weight: NDArray, sy
             if cr is not None:
                 block = np.einsum("skj,sjm->skm", block, cr)
             ns, nl, nr = block.shape
-            rows = np.broadcast_to(il[:, :, None], (ns, nl, nr)).ravel()
-            cols = np.broadcast_to(ir[:, None, :], (ns, nl, nr)).ravel()
-            vals = block.ravel()
+            rows = np.broadcast_to(il[:, :, None], (ns, nl, nr))
+            cols = np.broadcast_to(ir[:, None, :], (ns, nl, nr))
+            vals = block
             hr.append(rows)
             hc.append(cols)
             hv.append(vals)

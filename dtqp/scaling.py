@@ -153,7 +153,8 @@ class _Entries:
         """``factor · diag(r) M diag(c)`` with the same sparsity pattern (so backends can reuse it)."""
         scale = r[self.M.indices] * factor
         scale *= np.repeat(c, self.counts)
-        return sp.csc_matrix((self.M.data * scale, self.M.indices, self.M.indptr), shape=self.M.shape)
+        data = np.multiply(self.M.data, scale, out=None if np.iscomplexobj(self.M.data) else scale)
+        return sp.csc_matrix((data, self.M.indices, self.M.indptr), shape=self.M.shape)
 
 
 def scale_qp(qp: QPData, scale: NDArray, shift: NDArray, auto: bool = True, iterations: int = 10,

@@ -36,6 +36,19 @@ from .quadrature import DEFAULT_PAIRING, Quadrature, quadrature
 from .stages import StageStructure
 
 
+def _flatten(parts: list[NDArray], dtype: type | None = None) -> NDArray:
+    """The C-order entries of ``parts`` (arrays of any shape, e.g. broadcast views) in one 1-D array of
+    ``dtype`` (default: the parts' common type), each copied once."""
+    if dtype is None:
+        dtype = np.result_type(*parts) if parts else np.float64
+    out = np.empty(sum(part.size for part in parts), dtype)
+    start = 0
+    for part in parts:
+        out[start:start + part.size].reshape(part.shape)[...] = part
+        start += part.size
+    return out
+
+
 def accumulate(index: NDArray[np.intp], values: NDArray, n: int) -> NDArray:
     """``out[i] = Σ values[index == i]`` for real or complex values."""
     if np.iscomplexobj(values):
@@ -343,10 +356,9 @@ class Transcription:
             for acc, piece in zip((hr, hc, hv, gi, gv), pieces[:5]):
                 acc.extend(piece)
             c0 = c0 + pieces[5]
-        cat = (lambda parts, dtype=None: np.concatenate(parts, dtype=dtype) if parts else np.zeros(0, dtype))
         index = np.int32 if n < np.iinfo(np.int32).max else np.intp  # scipy's own index type: no conversion
-        H = self._matrix("H", cat(hr, index), cat(hc, index), cat(hv), (n, n), symmetric=True)
-        f = accumulate(cat(gi, np.intp), cat(gv), n)
+        H = self._matrix("H", _flatten(hr, index), _flatten(hc, index), _flatten(hv), (n, n), symmetric=True)
+        f = accumulate(_flatten(gi, np.intp), _flatten(gv), n)
         # bounds ------------------------------------------------------------------------------------
         lb, ub = np.full(n, -np.inf), np.full(n, np.inf)
         where = {"u": (lay.u, t), "x": (lay.x, t), "x0": (lay.x[:1], t[:1]), "xf": (lay.x[-1:], t[-1:]),
