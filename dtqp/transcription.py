@@ -88,9 +88,10 @@ class _SymmetricPattern(_Pattern):
 
     ``S_ij + S_ji`` and ``S_ji + S_ij`` are the same floating-point sum, whatever order the duplicates of each
     were summed in. When the pattern of ``S`` is symmetric (a Hessian's is: every entry comes with its mirror
-    image) the transpose only permutes the values, by a permutation made once; otherwise scipy adds the
-    transpose. Explicit zeros are dropped, so that a variable the objective does not involve keeps an empty
-    column.
+    image) ``Sᵀ`` has ``S``'s pattern: without duplicate entries its values are the entries in row order (one
+    conversion in the entries' own order, faster than transposing ``S``), otherwise a permutation of ``S``'s
+    values, made once. Any other pattern: scipy adds the transpose. Explicit zeros are dropped, so that a
+    variable the objective does not involve keeps an empty column.
     """
 
     def __init__(self, rows: NDArray[np.intp], cols: NDArray[np.intp], shape: tuple[int, int]) -> None:
@@ -100,16 +101,25 @@ class _SymmetricPattern(_Pattern):
 
     def matrix(self, values: NDArray) -> sp.csc_matrix:
         S = super().matrix(values)
-        if not self._checked:
-            self._transpose, self._checked = _transpose_permutation(S), True
-        if self._transpose is None:
+        transposed = self._transposed_values(S, values)
+        if transposed is None:
             return ((S + S.T) * 0.5).tocsc()  # scipy drops the zeros of a sum
-        data = (S.data + S.data[self._transpose]) * 0.5
+        data = (S.data + transposed) * 0.5
         if data.all():
             return sp.csc_matrix((data, S.indices, S.indptr), shape=S.shape)
         H = sp.csc_matrix((data, S.indices.copy(), S.indptr.copy()), shape=S.shape)  # the pattern stays cached
         H.eliminate_zeros()
         return H
+
+    def _transposed_values(self, S: sp.csc_matrix, values: NDArray) -> NDArray | None:
+        """The values of ``Sᵀ`` on ``S``'s pattern, or ``None`` if that pattern is not symmetric."""
+        if S.nnz == values.size:
+            R = sp.coo_matrix((values, (self.rows, self.cols)), shape=self.shape).tocsr()
+            symmetric = np.array_equal(R.indptr, S.indptr) and np.array_equal(R.indices, S.indices)
+            return R.data if symmetric else None
+        if not self._checked:
+            self._transpose, self._checked = _transpose_permutation(S), True
+        return None if self._transpose is None else S.data[self._transpose]
 
 
 def _transpose_permutation(S: sp.csc_matrix) -> NDArray[np.intp] | None:

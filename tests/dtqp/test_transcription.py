@@ -145,11 +145,14 @@ def test_hessian_symmetric_and_pattern_reused_on_update(rng):
 
 
 def test_symmetric_pattern_exact_with_any_pattern(rng):
-    """(S + Sᵀ)/2 of COO entries is exactly symmetric whether or not their pattern is, on the first build and
-    through the cached scatter map."""
+    """(S + Sᵀ)/2 of COO entries is exactly symmetric with or without duplicate entries and whether or not
+    their pattern is symmetric, on the first build and through the cached scatter map."""
     from dtqp.transcription import _SymmetricPattern
     rows, cols = rng.integers(0, 6, 40), rng.integers(0, 6, 40)
-    for r, c in ((rows, cols), (np.concatenate([rows, cols]), np.concatenate([cols, rows]))):
+    upper = np.flatnonzero(np.triu(rng.random((6, 6)) < 0.5))  # distinct positions
+    ur, uc = upper // 6, upper % 6
+    for r, c in ((rows, cols), (np.concatenate([rows, cols]), np.concatenate([cols, rows])), (ur, uc),
+                 (np.concatenate([ur, uc[ur != uc]]), np.concatenate([uc, ur[ur != uc]]))):
         pattern = _SymmetricPattern(r, c, (6, 6))
         for _ in range(3):
             v = rng.normal(size=r.size)
