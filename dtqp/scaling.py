@@ -110,6 +110,11 @@ def _inv_sqrt(v: NDArray) -> NDArray:
     return np.where(v > 0, 1.0 / np.sqrt(np.where(v > 0, v, 1.0)), 1.0)
 
 
+def _scaled(vals: NDArray, factors: NDArray, index: NDArray) -> NDArray:
+    """``vals * factors[index]``, without the gather while the factors are all 1 (Ruiz's first sweep)."""
+    return vals if np.all(factors == 1.0) else vals * factors[index]
+
+
 class _Entries:
     """A CSC matrix's magnitudes in column order and (made on first use) in row order, so that diagonal scaling
     and the per-column / per-row maxima of Ruiz are plain array passes (``reduceat``).
@@ -142,12 +147,12 @@ class _Entries:
 
     def col_max(self, r: NDArray, c: NDArray) -> NDArray:
         """Per-column max of ``|diag(r) M diag(c)|``."""
-        return c * self._segment_max(self.abs * r[self.M.indices], self.M.indptr)
+        return c * self._segment_max(_scaled(self.abs, r, self.M.indices), self.M.indptr)
 
     def row_max(self, r: NDArray, c: NDArray) -> NDArray:
         """Per-row max of ``|diag(r) M diag(c)|`` (``r`` powers of two, see the class docstring)."""
         cols, vals, indptr = self._row_order()
-        return r * self._segment_max(vals * c[cols], indptr)
+        return r * self._segment_max(_scaled(vals, c, cols), indptr)
 
     def apply(self, r: NDArray, c: NDArray, factor: float = 1.0) -> sp.csc_matrix:
         """``factor · diag(r) M diag(c)`` with the same sparsity pattern (so backends can reuse it)."""
