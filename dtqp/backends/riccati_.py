@@ -246,9 +246,12 @@ def riccati_sweep(data: StageData, smap: StageMap, qp: QPData, check: bool = Tru
             inverses = np.linalg.inv(blocks)
         except np.linalg.LinAlgError as exc:
             raise _SweepFailed("a defect block E1 (coefficient of x_{k+1}) is singular") from exc
-        X = np.empty_like(data.Ew)
-        for inv, idx in zip(inverses, members):
-            X[idx] = np.matmul(-inv, data.Ew[idx])
+        # Xᵀ = Ewᵀ (-E1^{-1})ᵀ: StageMap stores Ewᵀ row-major, so Xᵀ is computed in place and X is its view
+        XT = np.empty((N, nw, nx))
+        EwT = np.swapaxes(data.Ew, 1, 2)
+        for inv, idx in zip(np.ascontiguousarray(-np.swapaxes(inverses, 1, 2)), members):
+            XT[idx] = np.matmul(EwT[idx], inv)
+        X = np.swapaxes(XT, 1, 2)
 
         def solve_E1(b: NDArray) -> NDArray:  # E1_k^{-T} b_k for every k
             out = np.empty_like(b)
@@ -390,7 +393,8 @@ def _distinct_blocks(E: NDArray, verify: bool = True) -> tuple[NDArray, NDArray]
     N = E.shape[0]
     if N == 0:
         return E, np.zeros(0, np.intp)
-    flat = np.ascontiguousarray(E.reshape(N, -1))
+    in_memory_order = np.swapaxes(E, 1, 2) if E.strides[1] < E.strides[2] else E  # no copy of a transposed stack
+    flat = in_memory_order.reshape(N, -1)
     odd = np.random.default_rng(0).integers(1, 2**62, flat.shape[1], dtype=np.uint64) | np.uint64(1)
     keys = (flat.view(np.uint64) * odd).sum(axis=1)  # exact integer fingerprint of the bits (mod 2^64)
     _, first, group = np.unique(keys, return_index=True, return_inverse=True)
