@@ -110,49 +110,37 @@ def _inv_sqrt(v: NDArray) -> NDArray:
     return np.where(v > 0, 1.0 / np.sqrt(np.where(v > 0, v, 1.0)), 1.0)
 
 
-def _scaled(vals: NDArray, factors: NDArray, index: NDArray) -> NDArray:
-    """``vals * factors[index]``, without the gather while the factors are all 1 (Ruiz's first sweep)."""
-    return vals if np.all(factors == 1.0) else vals * factors[index]
-
-
 class _Entries:
-    """A CSC matrix's magnitudes in column order and (made on first use) in row order, so that diagonal scaling
-    and the per-column / per-row maxima of Ruiz are plain array passes (``reduceat``).
+    """A CSC matrix's magnitudes, so that diagonal scaling and the per-column / per-row maxima of Ruiz are plain
+    array passes: a ``reduceat`` over the columns, a scatter (``np.maximum.at``) into the rows, which is
+    cheaper than a row-ordered copy of the matrix.
 
     A diagonal factor comes out of a maximum exactly: ``max_i fl(x_i c) = fl(c max_i x_i)`` because rounding is
-    monotone, so a column maximum of ``|diag(r) M diag(c)|`` gathers only ``r``. Out of a row maximum the row
-    factor comes exactly when it is a power of two (Ruiz's row factors are), so a row maximum gathers only ``c``.
+    monotone, so a column maximum of ``|diag(r) M diag(c)|`` only gathers ``r``. Out of a row maximum the row
+    factor comes exactly when it is a power of two (Ruiz's row factors are), so a row maximum only repeats
+    ``c`` along the columns. Factors that are all 1 (Ruiz's first sweep) are not applied at all.
     """
 
     def __init__(self, M: sp.csc_matrix) -> None:
         self.M = M
         self.counts = np.diff(M.indptr)
         self.abs = np.abs(M.data)
-        self._rows_cache: tuple[NDArray, NDArray, NDArray] | None = None
-
-    def _row_order(self) -> tuple[NDArray, NDArray, NDArray]:
-        """Columns, magnitudes and row pointers in row order (made on first use)."""
-        if self._rows_cache is None:
-            R = sp.csc_matrix((self.abs, self.M.indices, self.M.indptr), shape=self.M.shape).tocsr()
-            self._rows_cache = (R.indices, R.data, R.indptr)
-        return self._rows_cache
-
-    @staticmethod
-    def _segment_max(vals: NDArray, indptr: NDArray) -> NDArray:
-        out = np.zeros(indptr.size - 1)
-        nonempty = indptr[:-1] < indptr[1:]
-        if vals.size:
-            out[nonempty] = np.maximum.reduceat(vals, indptr[:-1][nonempty])
-        return out
 
     def col_max(self, r: NDArray, c: NDArray) -> NDArray:
         """Per-column max of ``|diag(r) M diag(c)|``."""
-        return c * self._segment_max(_scaled(self.abs, r, self.M.indices), self.M.indptr)
+        vals = self.abs if np.all(r == 1.0) else self.abs * r[self.M.indices]
+        out = np.zeros(self.M.shape[1])
+        nonempty = self.counts > 0
+        if vals.size:
+            out[nonempty] = np.maximum.reduceat(vals, self.M.indptr[:-1][nonempty])
+        return c * out
 
     def row_max(self, r: NDArray, c: NDArray) -> NDArray:
         """Per-row max of ``|diag(r) M diag(c)|`` (``r`` powers of two, see the class docstring)."""
-        cols, vals, indptr = self._row_order()
-        return r * self._segment_max(_scaled(vals, c, cols), indptr)
+        vals = self.abs if np.all(c == 1.0) else self.abs * np.repeat(c, self.counts)
+        out = np.zeros(self.M.shape[0])
+        np.maximum.at(out, self.M.indices, vals)
+        return r * out
 
     def apply(self, r: NDArray, c: NDArray, factor: float = 1.0) -> sp.csc_matrix:
         """``factor · diag(r) M diag(c)`` with the same sparsity pattern (so backends can reuse it)."""
