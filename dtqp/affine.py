@@ -102,16 +102,17 @@ class StackedAffine:
             return m
         if not self.coefs:
             return sp.csc_matrix(shape)
-        cols = np.concatenate(self.indices, axis=1).ravel()
-        samples = np.repeat(np.arange(ns), cols.size // ns)
+        index = np.concatenate(self.indices, axis=1)
+        cols = index.ravel()
+        samples = np.broadcast_to(np.arange(ns)[:, None], index.shape).ravel()
         order = np.argsort(cols * ns + samples)
         position = np.empty_like(order)  # run -> its place in column order
         position[order] = np.arange(order.size)
-        position = position.reshape(ns, -1)
+        position = position.reshape(index.shape)
         data = np.empty((order.size, dim), np.result_type(*self.coefs))
         first = 0
-        for coef, index in zip(self.coefs, self.indices):
-            nb = index.shape[1]
+        for coef, block in zip(self.coefs, self.indices):
+            nb = block.shape[1]
             data[position[:, first:first + nb]] = np.swapaxes(np.broadcast_to(coef, (ns, dim, nb)), 1, 2)
             first += nb
         index_dtype = np.int32 if max(data.size, *shape) < np.iinfo(np.int32).max else np.int64

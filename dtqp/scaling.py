@@ -144,7 +144,7 @@ class _Entries:
 
     def apply(self, r: NDArray, c: NDArray, factor: float = 1.0) -> sp.csc_matrix:
         """``factor · diag(r) M diag(c)`` with the same sparsity pattern (so backends can reuse it)."""
-        scale = r[self.M.indices] * factor
+        scale = (r * factor)[self.M.indices]
         scale *= np.repeat(c, self.counts)
         data = np.multiply(self.M.data, scale, out=None if np.iscomplexobj(self.M.data) else scale)
         return sp.csc_matrix((data, self.M.indices, self.M.indptr), shape=self.M.shape)
