@@ -14,8 +14,8 @@ of ``H``, ``f``, ``A_eq``, ``b_eq`` is assigned to the mesh interval whose varia
 position in the stage vector ``w_k = (x_k, u_k, p, 1, ν, u_{k+1}, um_k)`` (see :class:`StageDims`); entries
 that couple variables of different intervals make the QP unsupported (:class:`UnsupportedStructure`, with the
 reason). The assignment is a pure function of the sparsity pattern and the layout, so it is computed once
-(vectorized over entries) and reused while the pattern stays the same; each extraction is then a handful of
-scatters of ``H.data`` and ``A_eq.data``. Reading the blocks off the QP, rather than rebuilding them from the
+(vectorized over entries) and reused while the pattern stays the same; each extraction is then one scatter of
+``H.data`` and one of ``A_eq.data``. Reading the blocks off the QP, rather than rebuilding them from the
 problem, means the stage sweep solves exactly the QP that is certified, for any defect method and quadrature.
 """
 from __future__ import annotations
@@ -146,9 +146,8 @@ class StageMap:
     of the transposed block). The entry ``(z_r, z_c)`` goes to ``L[k][p_c, p_r]``, which is ``L[k]`` itself:
     ``H`` is exactly symmetric (the :mod:`dtqp.qp` convention; the transcription symmetrizes it). The
     couplings ``Cx`` are stored as ``Cxᵀ`` after ``L`` when there are any, and entries that have no block go
-    to one trash slot at the end. The ``A_eq`` buffer holds, per interval, ``[E1_kᵀ; Ew_kᵀ]``, a
-    ``(nx + nw, nx)`` row-major block indexed by the position in ``(x_{k+1}, w_k)``, then the boundary rows;
-    ``E1`` and ``Ew`` are transposed views of it.
+    to one trash slot at the end. The ``A_eq`` buffer holds ``E1ᵀ`` ``(N, nx, nx)``, ``Ewᵀ`` ``(N, nw, nx)``
+    and the boundary rows; ``E1`` and ``Ew`` are transposed views of it.
 
     The destinations are computed in a few in-place passes of 32-bit integers over the entries (64-bit when
     the buffers need it). Measured on the 34-state benchmark at nt = 1000 (1.16M entries of ``H``, 2.58M of
@@ -212,7 +211,7 @@ class StageMap:
         self.dims = dims = StageDims(nx, nu, nm, n_p, final_rows.size, N)
         nw, ns = dims.nw, dims.ns
         self.defect_rows = slice(d0, d1)
-        S = (nx + nw) * nx  # the A_eq buffer per interval
+        e1_size, ew_end = N * nx * nx, N * (nx + nw) * nx  # the A_eq buffer: E1ᵀ, Ewᵀ, boundary rows
         itype = _index_type(max(5 * n, (A.shape[0] + nx) * (nx + nw) + A.shape[0], (N + 1) * nw * nw))
         interval = interval.astype(itype, copy=False)
 
@@ -227,8 +226,8 @@ class StageMap:
         table[3, kind == _U] = ns + comp[kind == _U]
         table[:, kind == _P] = own[kind == _P]
 
-        # defects: the A_eq entry (row k nx + i, z_c) goes to [E1_kᵀ; Ew_kᵀ][q, i], q the position of z_c in
-        # (x_{k+1}, w_k)
+        # defects: the A_eq entry (row k nx + i, z_c) goes to E1ᵀ[k, q, i] for z_c = x_{k+1, q}, else to
+        # Ewᵀ[k, q - nx, i], q - nx the position of z_c in w_k (q from the table, the position in (x_{k+1}, w_k))
         a_cols = np.diff(A.indptr)
         rel = np.repeat(level.astype(itype), a_cols)
         rel -= interval
@@ -246,11 +245,18 @@ class StageMap:
             e = bad[0]
             raise UnsupportedStructure(f"defect row {a_rows[e]} involves z[{_columns_of(A, bad[:1])[0]}], which is "
                                        "not a variable of its interval (not a one-step method)")
+        # E1ᵀ: k nx² + q nx + i, with i = row - d0 - k nx; Ewᵀ: that + (e1_size - nx²) + k (nw - nx) nx
+        in_ew = q >= nx
         q *= nx
-        interval *= S - nx  # k S + q nx + i with i = row - d0 - k nx
+        q -= d0
+        shift = interval * ((nw - nx) * nx)
+        shift += e1_size - nx * nx
+        shift *= in_ew
+        q += shift
+        del shift, in_ew
+        interval *= nx * nx - nx
         q += interval
         del interval
-        q -= d0
         a_dest = np.add(q, a_rows, dtype=np.int64)
         del q
         # boundary rows: σ part (x_0, u_0, p) into C0t / C0i, final-node part (x_N, u_N) into L[N]'s ν rows
@@ -260,8 +266,8 @@ class StageMap:
         t_index = np.searchsorted(final_rows, o_rows)
         i_index = np.searchsorted(initial_rows, o_rows)
         n_final = int(np.count_nonzero(at_final))
-        self._a_parts = (N * S, N * S + n_final, N * S + n_final + dims.mt * dims.n0)
-        nuN, c0t, c0i = self._a_parts
+        self._a_parts = (e1_size, ew_end, ew_end + n_final, ew_end + n_final + dims.mt * dims.n0)
+        _, nuN, c0t, c0i = self._a_parts
         s0t = ~at_final & is_final_row
         s0i = ~is_final_row
         a_dest[o_sel[at_final]] = nuN + np.arange(n_final)
@@ -373,10 +379,10 @@ class StageMap:
         Lf[self._unused] = 0.0
         self._unused = self.diag_flat[unused]
         Lf[self._unused] = 1.0
-        nuN, c0t, c0i = self._a_parts
-        blocks = abuf[:nuN].reshape(N, nx + nw, nx)
-        blocks[:, nx + d.one, :] = -qp.beq[self.defect_rows].reshape(N, nx)
-        E1, Ew = blocks[:, :nx].transpose(0, 2, 1), blocks[:, nx:].transpose(0, 2, 1)
+        e1_size, nuN, c0t, c0i = self._a_parts
+        EwT = abuf[e1_size:nuN].reshape(N, nw, nx)
+        EwT[:, d.one, :] = -qp.beq[self.defect_rows].reshape(N, nx)
+        E1, Ew = abuf[:e1_size].reshape(N, nx, nx).transpose(0, 2, 1), EwT.transpose(0, 2, 1)
         Lf[self.nuN_flat] = abuf[nuN:c0t]
         Lf[self.nuN_flatT] = abuf[nuN:c0t]
         C0t = abuf[c0t:c0i].reshape(d.mt, d.n0).copy()

@@ -239,19 +239,18 @@ def riccati_sweep(data: StageData, smap: StageMap, qp: QPData, check: bool = Tru
     blocks, group = _distinct_blocks(E1, verify=not check)  # with check, a wrong grouping shows as a residual
     if blocks.shape[0] == 1 and np.array_equal(blocks[0], np.eye(nx)):
         solve_E1 = None  # E1 = I (EF, ZO, RK4)
-        X = -data.Ew
+        X = np.negative(data.Ew, order="C")  # row-major for the sweeps (StageMap stores Ewᵀ)
     elif blocks.shape[0] <= max(1, N // 8):  # few distinct blocks (equidistant mesh): one inverse each
         members = [np.flatnonzero(group == g) for g in range(blocks.shape[0])]
         try:
             inverses = np.linalg.inv(blocks)
         except np.linalg.LinAlgError as exc:
             raise _SweepFailed("a defect block E1 (coefficient of x_{k+1}) is singular") from exc
-        # Xᵀ = Ewᵀ (-E1^{-1})ᵀ: StageMap stores Ewᵀ row-major, so Xᵀ is computed in place and X is its view
-        XT = np.empty((N, nw, nx))
+        # Xᵀ = Ewᵀ (-E1^{-1})ᵀ, as StageMap stores Ewᵀ row-major; X itself row-major for the sweeps
+        X = np.empty((N, nx, nw))
         EwT = np.swapaxes(data.Ew, 1, 2)
         for inv, idx in zip(np.ascontiguousarray(-np.swapaxes(inverses, 1, 2)), members):
-            XT[idx] = np.matmul(EwT[idx], inv)
-        X = np.swapaxes(XT, 1, 2)
+            X[idx] = np.swapaxes(np.matmul(EwT[idx], inv), 1, 2)
 
         def solve_E1(b: NDArray) -> NDArray:  # E1_k^{-T} b_k for every k
             out = np.empty_like(b)
