@@ -333,7 +333,15 @@ def _product(a: TimeMatrix, b: TimeMatrix, W: NDArray, scale: float) -> TimeMatr
     shape = (a.shape[1], b.shape[1])
     if a.is_constant and b.is_constant:
         return as_time_matrix(scale * a.value.T @ W @ b.value, "term", shape)
-    return TimeMatrix(shape, None, lambda t: scale * np.einsum("nri,rs,nsj->nij", a(t), W, b(t)))
+    # batched matrix products with the constant factor folded in once (a three-operand einsum loops in C
+    # over every (t, r, s, j): 10x slower for the rail outputs at nt = 1000)
+    if b.is_constant:
+        Wb = scale * (W @ b.value)
+        return TimeMatrix(shape, None, lambda t: np.swapaxes(a(t), 1, 2) @ Wb)
+    if a.is_constant:
+        aW = scale * (a.value.T @ W)
+        return TimeMatrix(shape, None, lambda t: aW @ b(t))
+    return TimeMatrix(shape, None, lambda t: scale * (np.swapaxes(a(t), 1, 2) @ (W @ b(t))))
 
 
 def _output_pairs(has_D: bool, has_e: bool) -> list[tuple[str, str, str, str, float]]:
