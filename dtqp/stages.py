@@ -322,8 +322,9 @@ class StageMap:
         cx_comp = comp[_columns_of(H, special[to_x])]
         h_dest[special[to_x]] = l_size + (sp_k[to_x] * nx + cx_comp) * nw + sp_r[to_x]
         self.h_bad = special[(sp_r == -1) | (sp_c == -1)]
-        self._h_bad_pair = (int(h_rows[self.h_bad[0]]), int(_columns_of(H, self.h_bad[:1])[0])) \
-            if self.h_bad.size else None
+        self._h_bad_pair: tuple[int, int] | None = None  # the first such entry, for the message
+        if self.h_bad.size:
+            self._h_bad_pair = (int(h_rows[self.h_bad[0]]), int(_columns_of(H, self.h_bad[:1])[0]))
         self.h_dest = h_dest
         del h_rows, special, sp_r, sp_c, sp_k, to_x
         # linear term f: every variable in its own stage, in the row and the column of the constant 1

@@ -53,10 +53,10 @@ Variables that appear nowhere in the QP (``u_N`` under left-Euler quadrature) ge
 changes nothing else and picks ``z_i = 0``, as the regularized KKT solve does. The sweep runs with
 single-threaded BLAS (``threadpoolctl``, when installed): its products are ~40x40.
 
-Measured (``benchmarks/bench_riccati.py``, 34 states, 4 inputs, TR): a warm solve takes ~65 µs per stage on
+Measured (``benchmarks/bench_riccati.py``, 34 states, 4 inputs, TR): a warm solve takes ~55 µs per stage on
 this 2-core machine, 7-12x faster than the ``kkt`` backend and the bare sparse LDLᵀ of the same KKT matrix and
 40-80x faster than cvxpy + Clarabel, with time and memory linear in ``N``; the first solve on a pattern also
-builds the stage map (~4x a warm solve).
+builds the stage map (~2.5x a warm solve).
 
 **Inequalities.** Bounds and inequality rows are first ignored. If the equality-constrained optimum satisfies
 them (relative violation ``≤ tol`` on the QP given), it is optimal with zero inequality multipliers and is
@@ -249,8 +249,8 @@ def riccati_sweep(data: StageData, smap: StageMap, qp: QPData, check: bool = Tru
         # Xᵀ = Ewᵀ (-E1^{-1})ᵀ, as StageMap stores Ewᵀ row-major; X itself row-major for the sweeps
         X = np.empty((N, nx, nw))
         EwT = np.swapaxes(data.Ew, 1, 2)
-        for inv, idx in zip(np.ascontiguousarray(-np.swapaxes(inverses, 1, 2)), members):
-            X[idx] = np.swapaxes(np.matmul(EwT[idx], inv), 1, 2)
+        for inv, idx in zip(inverses, members):
+            X[idx] = np.swapaxes(np.matmul(EwT[idx], -inv.T), 1, 2)
 
         def solve_E1(b: NDArray) -> NDArray:  # E1_k^{-T} b_k for every k
             out = np.empty_like(b)
