@@ -2,10 +2,11 @@
 
 The default backend is chosen by problem class from measurements on the benchmarks in ``benchmarks/``:
 the Riccati stage sweep (``riccati``) for transcribed problems with a nonzero Hessian — it returns its own
-solution when the problem is equality-constrained or its inequalities are inactive, and otherwise hands
-the QP, stated in the result's message, to the generic choice: the direct sparse KKT solve for
-equality-constrained problems, PIQP (when installed) else Clarabel when there are inequalities or bounds,
-Clarabel for linear programs. When the default backend does not reach an
+solution when the problem is equality-constrained or its inequalities are inactive, solves problems with
+active bounds by an interior point method whose Newton steps are the same sweep, and otherwise (inequality
+rows, couplings across stages) hands the QP, stated in the result's message, to the generic choice: the
+direct sparse KKT solve for equality-constrained problems, Clarabel when there are inequalities or bounds and
+for linear programs. When the default backend does not reach an
 optimum, or its optimum does not certify, the solve is repeated once with Clarabel and the result's message
 says so (a named ``solver`` is never replaced). Every solve is checked for convexity first (a problem whose Hessian is not
 PSD on the feasible subspace raises :class:`~dtqp.errors.NonConvexError`) and certified afterwards on the
@@ -21,8 +22,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .backends import available_backends, get_backend
+from .backends import available_backends
 from .backends.base import BackendResult, SolverOptions, Status, WarmStart
+from .backends.riccati_ import generic_backend
 from .certificate import Convexity, certify, check_convexity
 from .defects import DefectMethod
 from .errors import NonConvexError, ValidationError
@@ -45,19 +47,14 @@ FALLBACK_SOLVER = "clarabel"
 
 
 def default_solver(transcription: Transcription) -> str:
-    """The backend :func:`solve` uses when none is named (see the module docstring).
-
-    Linear programs (zero Hessian) go to Clarabel: PIQP's proximal method stalled on the degenerate LP
-    bryson-ho-116 at nt = 1000 (max_iterations), Clarabel solves it in 20-odd iterations.
-    """
+    """The backend :func:`solve` uses when none is named (see the module docstring): ``riccati`` for a
+    transcription with stage structure and a nonzero Hessian, else :func:`~dtqp.backends.riccati_.generic_backend`
+    (``kkt`` or Clarabel; Clarabel also for linear programs, where PIQP's proximal method stalled on the
+    degenerate LP bryson-ho-116 at nt = 1000)."""
     qp = transcription.qp
     if qp.structure is not None and qp.H.nnz and np.any(qp.H.data):
-        return "riccati"  # the stage sweep; it falls back (stated in the result) to the choice below
-    if not qp.has_inequalities:
-        return "kkt"
-    if qp.H.nnz == 0 or not np.any(qp.H.data):
-        return FALLBACK_SOLVER
-    return "piqp" if "piqp" in available_backends() else FALLBACK_SOLVER
+        return "riccati"  # the stage sweep; it falls back (stated in the result) to the generic choice
+    return generic_backend(qp)
 
 
 def _options(options: SolverOptions | Mapping[str, Any] | None) -> SolverOptions:

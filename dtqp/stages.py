@@ -342,13 +342,15 @@ class StageMap:
             wz[:, ns + nu:] = lay.um
         self.wz = wz
         self._buffers: tuple[NDArray, NDArray] | None = None
-        self._unused = np.zeros(0, np.int64)
+        self._diag_free = np.zeros(0, np.int64)
 
     def matches(self, qp: QPData) -> bool:
         return _same_pattern(qp.H, self.H_key) and _same_pattern(qp.Aeq, self.A_key)
 
-    def extract(self, qp: QPData) -> StageData:
-        """The stage blocks of ``qp`` (same pattern as the QP this map was built from).
+    def extract(self, qp: QPData, diagonal: NDArray | None = None) -> StageData:
+        """The stage blocks of ``qp`` (same pattern as the QP this map was built from), of ``H + diag(diagonal)``
+        when ``diagonal`` (length ``n``) is given — the Newton systems of an interior point method, whose
+        diagonal may fall outside the pattern of ``H``.
 
         ``L``, ``Cx``, ``E1`` and ``Ew`` are views of buffers of this map that the next extraction overwrites
         (no page faults for fresh arrays in a co-design loop); callers must not modify them.
@@ -362,6 +364,9 @@ class StageMap:
                                        "(e.g. a Mayer term x0ᵀ M xf); the riccati sweep needs stage-wise costs")
         if self._buffers is None:  # the pattern fixes which entries are written: later extractions overwrite them
             self._buffers = (np.zeros(self._h_parts[1] + 1), np.zeros(self._a_size))
+            written = np.zeros(self._buffers[0].size, bool)
+            written[self.h_dest] = True
+            self._diag_free = self.diag_flat[~written[self.diag_flat]]  # diagonal positions H does not write
         hbuf, abuf = self._buffers
         hbuf[self.h_dest] = H.data
         abuf[self.a_dest] = A.data
@@ -377,9 +382,10 @@ class StageMap:
         unused = self._no_entries
         ineq_indptr = qp.Aineq.tocsc().indptr
         unused = unused[(ineq_indptr[unused + 1] == ineq_indptr[unused]) & (qp.f[unused] == 0)]
-        Lf[self._unused] = 0.0
-        self._unused = self.diag_flat[unused]
-        Lf[self._unused] = 1.0
+        Lf[self._diag_free] = 0.0  # what an earlier extraction's unused variables or diagonal left there
+        Lf[self.diag_flat[unused]] = 1.0
+        if diagonal is not None:  # every variable has its diagonal in exactly one stage block
+            Lf[self.diag_flat] += diagonal
         e1_size, nuN, c0t, c0i = self._a_parts
         EwT = abuf[e1_size:nuN].reshape(N, nw, nx)
         EwT[:, d.one, :] = -qp.beq[self.defect_rows].reshape(N, nx)

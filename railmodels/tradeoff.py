@@ -28,12 +28,12 @@ each solve is warm-started from the previous point (used by OSQP; interior-point
 primal start). The gain is measured against cold solves of the same points (a new transcription each,
 no warm start). With an ``executor`` the points are split into ``chunks`` contiguous chains, one per task.
 
-**Backend.** Unless ``cfg.solver`` names one, the sweep uses Clarabel. dtqp's default for bounded problems
-(the Riccati sweep handing over to PIQP) reported the 20 N point infeasible on the 17-DOF car (nt = 41,
-T = 0.4 s; ``u = 0`` is feasible), PIQP did not return within 60 s at 5 N on a reused transcription, and
-at nt = 101, T = 1 s PIQP stopped at its iteration limit after 106 s even on the unbounded point. Clarabel
-certifies every point (at nt = 101 it reports ``AlmostSolved`` — status ``optimal_inaccurate`` — with
-relative residuals of 1e-8 and a zero gap, certified to 1e-6; see ``TradeoffPoint.certified``).
+**Backend.** dtqp's default: the Riccati stage sweep, and for the bounded points its interior point
+method with Riccati Newton steps. Measured at nt = 101, T = 1 s (the default sweep, 10 bounds and 10
+weights, warm-started chains and the cold comparison): 2.3 s against 29.7 s with Clarabel, the same
+objectives to the printed digits, where Clarabel reports ``AlmostSolved`` (equality residual ~1e-7, force
+effort off in the fourth digit). PIQP is not used: it reported the 20 N point infeasible (``u = 0`` is
+feasible) and ran to its iteration limit at 200 N (:func:`dtqp.backends.riccati_.generic_backend`).
 """
 from __future__ import annotations
 
@@ -53,8 +53,6 @@ from .vehicles import THESIS_REFERENCE_SECONDARY
 
 #: Force bounds as fractions of the unbounded optimum's peak force (after ``inf``).
 DEFAULT_FRACTIONS = (1.0, 0.7, 0.5, 0.35, 0.25, 0.15, 0.1, 0.05, 0.02)
-#: Backend of the sweeps when the configuration names none (see the module docstring).
-TRADEOFF_SOLVER = "clarabel"
 #: Power weights as multiples of ``λ_0 = J_S4 / E_S4``.
 DEFAULT_WEIGHTS = (0.0, 1e-3, 1e-2, 0.1, 0.3, 1.0, 3.0, 10.0, 100.0, 1e3)
 
@@ -232,7 +230,6 @@ def tradeoff_study(cfg: StudyConfig | None = None, fractions: Sequence[float] = 
     verbose : 0 silent, 1 progress lines.
     """
     cfg = replace(cfg or StudyConfig(), force_bound=None)
-    cfg = cfg if cfg.solver else replace(cfg, solver=TRADEOFF_SOLVER)
     if cfg.model != "17dof":
         raise ValueError(f"cfg.model must be '17dof' (the secondary-plant study); got {cfg.model!r}")
     if any(not (f > 0) for f in fractions):

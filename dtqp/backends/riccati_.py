@@ -60,34 +60,50 @@ builds the stage map (~2.5x a warm solve).
 
 **Inequalities.** Bounds and inequality rows are first ignored. If the equality-constrained optimum satisfies
 them (relative violation ``≤ tol`` on the QP given), it is optimal with zero inequality multipliers and is
-returned. Otherwise — and for QPs the sweep cannot take (no ``qp.structure``, path equality constraints,
+returned. If it violates bounds (and there are no inequality rows), the bound-constrained QP is solved by
+the primal–dual interior point method of :mod:`dtqp.backends.ipm` (Mehrotra predictor–corrector), started
+from that optimum, whose Newton systems ``(H + Σ) Δz + A_eqᵀ Δy = −g, A_eq Δz = −r_p`` are this sweep on the
+stage data with the diagonal ``Σ`` added (:meth:`~dtqp.stages.StageMap.extract` with ``diagonal``) — the
+HPIPM approach, two sweeps per iteration, run on the equilibrated QP the backend is given. Measured on the
+17-DOF rail S4 QP with actuator force bounds of 20 and 200 N (TR, T = 1 s; the unconstrained optimum violates
+10-36 of them): 0.09-0.13 s at nt = 101
+and 0.27-0.30 s at nt = 301 end to end, against 0.36-1.3 s and 2.6-11 s for Clarabel, which stops at
+``AlmostSolved`` with equality residuals of 1e-7 (objective 5e-6 below the feasible optimum at nt = 301, where
+the interior point method agrees with PIQP to 1e-11). Otherwise — inequality rows, an interior point method
+that does not converge, and QPs the sweep cannot take (no ``qp.structure``, path equality constraints,
 Hessian couplings across intervals such as a Mayer term ``x0ᵀ M xf``, an LP) — the QP is solved by a generic
-backend: ``kkt`` without inequalities, else PIQP when installed, else Clarabel (Clarabel for LPs). The
-result's message names the reason and both times; ``info["riccati"]`` holds the measurements.
+backend (:func:`generic_backend`: ``kkt`` without inequalities, else Clarabel). The result's message names
+the reason and both times; ``info["riccati"]`` holds the measurements (``info["riccati"]["ipm"]`` the
+interior point iterations, residuals and time).
 
 Native options: ``fallback`` (a backend name, or ``None`` to raise :class:`~dtqp.errors.ValidationError`
 instead of falling back), ``check`` (``True``: measure the KKT residual of the sweep on the unscaled QP
-for the status; ``False`` trusts the factorization).
+for the status; ``False`` trusts the factorization), ``ipm`` (``False``: no interior point method, active
+bounds go to the fallback). The interior point method stops after ``min(options.max_iter, IPM_MAX_ITER)``
+iterations.
 """
 from __future__ import annotations
 
 import contextlib
 import time
+from dataclasses import replace
 from typing import Any, ClassVar
 
 import numpy as np
-import scipy.linalg
 from numpy.typing import NDArray
 from scipy.linalg.lapack import dpotrf, dpotrs
 
 from ..errors import ValidationError
 from ..qp import QPData
 from ..stages import StageData, StageMap, UnsupportedStructure
-from . import available_backends, get_backend, register_backend
+from . import get_backend, register_backend
 from ._common import options_or_default
 from .base import Backend, BackendResult, SolverOptions, Status, WarmStart
+from .ipm import interior_point
 
-_NATIVE = {"fallback", "check"}
+_NATIVE = {"fallback", "check", "ipm"}
+#: iteration limit of the interior point method (Mehrotra: typically 10-30)
+IPM_MAX_ITER = 100
 _DEFAULT = object()
 
 
@@ -120,6 +136,8 @@ class RiccatiBackend(Backend):
             raise ValidationError(f"options.native must hold riccati settings only {sorted(_NATIVE)}; got unknown "
                                   f"{unknown}")
         fallback = options.native.get("fallback", _DEFAULT)
+        if fallback is not _DEFAULT and fallback is not None and str(fallback).lower() == self.name:
+            raise ValidationError("options.native['fallback'] must name another backend; got 'riccati'")
         start = time.perf_counter()
         info: dict[str, Any] = {}
         try:
@@ -142,9 +160,14 @@ class RiccatiBackend(Backend):
         info["inequality_violation"] = violation
         if violation > tol:
             n_viol = int(np.sum(qp.Aineq @ z - qp.bineq > tol) + np.sum(qp.lb - z > tol) + np.sum(z - qp.ub > tol))
-            return self._fall_back(qp, options, warm_start, fallback,
-                                   f"the equality-constrained optimum violates {n_viol} inequalities/bounds "
-                                   f"(relative violation {violation:.1e} > tol {tol:.0e})", start, info)
+            reason = (f"the equality-constrained optimum violates {n_viol} inequalities/bounds (relative violation "
+                      f"{violation:.1e} > tol {tol:.0e})")
+            if options.native.get("ipm", True) and not qp.Aineq.shape[0]:
+                result = self._interior_point(qp, z, y_eq, options, info, start, reason)
+                if result is not None:
+                    return result
+                reason += f"; {info['ipm']['message']}"
+            return self._fall_back(qp, options, warm_start, fallback, reason, start, info)
         elapsed = time.perf_counter() - start
         status = Status.OPTIMAL if rel <= tol else Status.OPTIMAL_INACCURATE
         extra = "" if not qp.has_inequalities else "; inequalities inactive (checked)"
@@ -180,14 +203,45 @@ class RiccatiBackend(Backend):
                          f"input {d.nv}", relative_residual=rel)
         return z, y_eq, rel
 
+    # -- bounds: interior point with Riccati Newton steps ------------------------------------------------
+    def _interior_point(self, qp: QPData, z: NDArray, y_eq: NDArray, options: SolverOptions, info: dict[str, Any],
+                        start: float, reason: str) -> BackendResult | None:
+        """Solve the bound-constrained ``qp`` by :func:`~dtqp.backends.ipm.interior_point` from the equality
+        optimum ``(z, y_eq)``, every Newton system ``(H + Σ, g, -r_p)`` by the stage sweep on ``qp`` itself (the
+        equilibrated QP has the pattern of the unscaled one, so the stage map is the same). ``None`` (with
+        ``info["ipm"]["message"]``) when it does not converge."""
+        t0 = time.perf_counter()
+        smap = self._stage_map(qp, qp)
+
+        def newton(sigma: NDArray, g: NDArray, r_p: NDArray) -> tuple[NDArray, NDArray]:
+            step = replace(qp, f=g, beq=-r_p)
+            dz, dy, _ = riccati_sweep(smap.extract(step, diagonal=sigma), smap, step, check=False, diagonal=sigma)
+            return dz, dy
+
+        with _single_thread_blas():
+            try:
+                res = interior_point(qp, newton, z, y_eq, tol=float(options.tol),
+                                     max_iter=min(int(options.max_iter), IPM_MAX_ITER))
+            except (_SweepFailed, UnsupportedStructure) as exc:
+                info["ipm"] = {"message": f"an interior point Newton step failed: {exc}"}
+                return None
+        info["ipm"] = {"iterations": res.iterations, "residuals": res.residuals, "time": time.perf_counter() - t0,
+                       "message": res.message}
+        if not res.converged:
+            return None
+        primal, dual, gap = res.residuals
+        msg = (f"riccati: {info['dims']}; {reason}: solved by the interior point method with Riccati Newton steps "
+               f"in {res.iterations} iterations ({2 * res.iterations} sweeps, {info['ipm']['time'] * 1e3:.1f} ms; "
+               f"residuals primal {primal:.1e}, dual {dual:.1e}, gap {gap:.1e})")
+        return BackendResult(Status.OPTIMAL, res.z, res.y, np.zeros(0), res.mu, iterations=res.iterations,
+                             solve_time=time.perf_counter() - start, message=msg, info={"riccati": info})
+
     # -- fallback --------------------------------------------------------------------------------------
     def _fall_back(self, qp: QPData, options: SolverOptions, warm_start: WarmStart | None, fallback: Any,
                    reason: str, start: float, info: dict[str, Any]) -> BackendResult:
         if fallback is None:
             raise ValidationError(f"qp must suit the riccati sweep when options.native['fallback'] is None; {reason}")
         name = generic_backend(qp) if fallback is _DEFAULT else str(fallback).lower()
-        if name == self.name:
-            raise ValidationError("options.native['fallback'] must name another backend; got 'riccati'")
         backend = self._fallbacks.get(name) or self._fallbacks.setdefault(name, get_backend(name))
         attempt = time.perf_counter() - start
         opts = SolverOptions(options.tol, options.max_iter, options.time_limit, options.verbose, {})
@@ -217,20 +271,24 @@ def _single_thread_blas() -> contextlib.AbstractContextManager:
 
 
 def generic_backend(qp: QPData) -> str:
-    """The generic backend for a QP: ``kkt`` without inequalities, Clarabel for LPs, else PIQP (or Clarabel)."""
-    if not qp.has_inequalities:
-        return "kkt"
-    if qp.H.nnz == 0 or not np.any(qp.H.data):
-        return "clarabel"
-    return "piqp" if "piqp" in available_backends() else "clarabel"
+    """The generic backend for a QP: ``kkt`` without inequalities, else Clarabel.
+
+    Not PIQP, although it was 1.5x faster than Clarabel on the bounded 34-state benchmark: on the bounded
+    17-DOF rail QPs (nt 41-301, force bounds 5-20 N) it reported "primal infeasible" for 5 of 6 (``u = 0`` is
+    feasible; iterative refinement did not help) and ran 126 s to its iteration limit on another (nt 101,
+    200 N), where Clarabel certified every one.
+    """
+    return "kkt" if not qp.has_inequalities else "clarabel"
 
 
-def riccati_sweep(data: StageData, smap: StageMap, qp: QPData, check: bool = True
-                  ) -> tuple[NDArray, NDArray, float]:
+def riccati_sweep(data: StageData, smap: StageMap, qp: QPData, check: bool = True,
+                  diagonal: NDArray | None = None) -> tuple[NDArray, NDArray, float]:
     """Solve the equality-constrained stage QP (see the module docstring).
 
-    Returns ``z``, ``y_eq`` of ``qp`` and, with ``check``, the relative KKT residual (measured stage by stage,
-    as the ``kkt`` backend measures it on the sparse QP; ``0.0`` without ``check``).
+    ``data`` are the stage blocks of ``qp``, or of ``qp`` with ``H + diag(diagonal)`` when ``diagonal`` is
+    given (:meth:`~dtqp.stages.StageMap.extract` with the same ``diagonal``). Returns ``z``, ``y_eq`` of ``qp``
+    and, with ``check``, the relative KKT residual (measured stage by stage, as the ``kkt`` backend measures it
+    on the sparse QP; ``0.0`` without ``check``).
     """
     d = data.dims
     N, nx, nu, nm, ns, nv, nw = d.N, d.nx, d.nu, d.nm, d.ns, d.nv, d.nw
@@ -338,6 +396,8 @@ def riccati_sweep(data: StageData, smap: StageMap, qp: QPData, check: bool = Tru
     y_eq[smap.final_rows] = sol0[n0:n0 + mt]
     y_eq[smap.initial_rows] = sol0[n0 + mt:]
     g = qp.H @ z + qp.f
+    if diagonal is not None:
+        g += diagonal * z
     gx = g[lay.x]  # (N + 1, nx)
     if mt:  # final boundary rows on x_N
         gx[N] += np.asarray(qp.Aeq[smap.final_rows][:, lay.x[N]].T @ y_eq[smap.final_rows]).ravel()

@@ -67,15 +67,24 @@ def test_peer_cases_agree_with_sparse_backends(name, defects, peer_case_dir):
     problem = dtqp.load_problem(PEER_CASES / f"{name}.json")
     tr = dtqp.transcribe(problem, nt=1000 if defects == "TR" else 200, defects=defects)
     a, b = both(tr)
-    if tr.qp.has_inequalities and "instead" in a.message:  # active inequalities: the stated fallback
+    expected = None
+    if defects == "TR":  # the discrete TR/CTR/ED optimum of the shared reference
+        ref = json.loads((PEER_CASES / f"{name}.json").read_text())["reference"]
+        expected = ref["crosscheck"]["dt_verifier_trapezoid_TR_CTR_ED"]["nt=1000"]["F"]
+    if tr.qp.has_inequalities and "inactive" not in a.message:
+        # active bounds: the interior point method on Riccati steps (an LP: the stated fallback). Two interior
+        # point solutions agree in the objective, not in weakly determined controls; Clarabel stops 1.9e-8 off
+        # the discrete optimum of bryson-denham ("AlmostSolved"), the Riccati IPM 1e-12 from it
+        assert ("solved by the interior point method with Riccati Newton steps" in a.message
+                or (tr.qp.H.nnz == 0 and "instead" in a.message)), a.message
         assert a.status.is_optimal and a.certificate.certified
-        assert abs(a.objective - b.objective) <= 1e-6 * max(1.0, abs(b.objective))
+        if expected is not None:
+            assert abs(a.objective - expected) <= (1e-9 if "interior point" in a.message else 1e-6) * abs(expected)
+        assert abs(a.objective - b.objective) <= 1e-7 * max(1.0, abs(b.objective))
         return
     assert on_riccati(a), a.message
     assert_agree(a, b)
-    if defects == "TR":
-        ref = json.loads((PEER_CASES / f"{name}.json").read_text())["reference"]
-        expected = ref["crosscheck"]["dt_verifier_trapezoid_TR_CTR_ED"]["nt=1000"]["F"]
+    if expected is not None:
         assert abs(a.objective - expected) <= 1e-7 * abs(expected)
 
 
@@ -210,18 +219,44 @@ def test_inactive_inequalities_are_checked_and_returned():
     assert np.all(a.multipliers.bounds == 0)
 
 
+@pytest.mark.parametrize("defects", ["TR", "HS"])
+def test_active_bounds_are_solved_by_the_interior_point_method(defects):
+    bounds = [("u", [-0.8], [0.8]), ("x", [-0.3, -0.8], [1.0, 0.2])]  # both active
+    tr = dtqp.transcribe(spring_problem(bounds=bounds), nt=60, defects=defects)
+    sol = dtqp.solve(tr, options={"tol": 1e-10})
+    assert on_riccati(sol) and sol.status is dtqp.Status.OPTIMAL and sol.certificate.certified
+    assert re_search(r"violates \d+ inequalities/bounds .*: solved by the interior point method with Riccati Newton "
+                     r"steps in \d+ iterations", sol.message)
+    assert sol.info["riccati"]["ipm"]["iterations"] < 40
+    ref = dtqp.solve(tr, solver="clarabel", options={"tol": 1e-10})
+    assert abs(sol.objective - ref.objective) <= 1e-8 * abs(ref.objective)
+    np.testing.assert_allclose(sol.z, ref.z, atol=1e-6 * np.abs(ref.z).max())
+    active = np.abs(sol.U[:, 0]) > 0.8 - 1e-8
+    assert active.any() and np.min(sol.X[:, 1]) == pytest.approx(-0.8, abs=1e-8) and np.all(sol.multipliers.bounds[tr.layout.u[:, 0]][~active] == pytest.approx(0, abs=1e-8))
+    # the envelope gradient through the bounded optimum (bounds do not depend on the stiffness)
+    grad = dtqp.objective_gradient(tr, sol, [dtqp.ProblemDerivative(A=[[0, 0], [-1, 0]])])[0]  # d/dk at k = 2
+    step = 1e-5
+    value = lambda k: dtqp.solve(spring_problem(k=k, bounds=bounds), nt=60, defects=defects,  # noqa: E731
+                                 options={"tol": 1e-12}).objective
+    assert grad == pytest.approx((value(2 + step) - value(2 - step)) / (2 * step), rel=1e-5)
+
+
 def test_active_inequalities_fall_back_and_say_so():
     tr = dtqp.transcribe(spring_problem(bounds=[("u", [-0.3], [0.3])]), nt=50, defects="TR")
-    sol = dtqp.solve(tr)
+    sol = dtqp.solve(tr, options={"native": {"ipm": False}})
     assert sol.backend == "riccati" and sol.certificate.certified
-    assert re_search(r"the equality-constrained optimum violates \d+ inequalities/bounds .*; solved by (piqp|clarabel) "
-                     r"instead \(riccati attempt [\d.]+ ms, (piqp|clarabel) [\d.]+ ms\)", sol.message)
-    assert sol.info["riccati"]["fallback"] in ("piqp", "clarabel")
+    assert re_search(r"the equality-constrained optimum violates \d+ inequalities/bounds .*; solved by clarabel "
+                     r"instead \(riccati attempt [\d.]+ ms, clarabel [\d.]+ ms\)", sol.message)
+    assert sol.info["riccati"]["fallback"] == "clarabel"
     ref = dtqp.solve(tr, solver="clarabel", options={"tol": 1e-10})
     assert abs(sol.objective - ref.objective) <= 1e-6 * abs(ref.objective)
+    # the interior point method stops at its iteration limit: the reason, then the fallback
+    capped = get_backend("riccati").solve(tr.qp, SolverOptions(max_iter=2))
+    assert re_search(r"violates \d+ inequalities/bounds .*; interior point reached its iteration limit \(2\); "
+                     r"residuals .*; solved by clarabel instead", capped.message)
     with pytest.raises(ValidationError, match=r"qp must suit the riccati sweep when options\.native\['fallback'\] is "
                                               r"None; the equality-constrained optimum violates"):
-        dtqp.solve(tr, solver="riccati", options={"native": {"fallback": None}})
+        dtqp.solve(tr, solver="riccati", options={"native": {"fallback": None, "ipm": False}})
 
 
 def re_search(pattern, text):
@@ -260,7 +295,8 @@ def test_qp_without_structure_and_not_strictly_convex_inputs():
 
 def test_unknown_native_option_and_self_fallback_rejected():
     tr = dtqp.transcribe(spring_problem(), nt=20)
-    with pytest.raises(ValidationError, match=r"options\.native must hold riccati settings only \['check', 'fallback'\]"):
+    with pytest.raises(ValidationError, match=r"options\.native must hold riccati settings only \['check', 'fallback', "
+                                              r"'ipm'\]"):
         dtqp.solve(tr, solver="riccati", options={"native": {"pivot": 1}})
     bounded = dtqp.transcribe(spring_problem(bounds=[("u", [-0.3], [0.3])]), nt=20)
     with pytest.raises(ValidationError, match=r"options\.native\['fallback'\] must name another backend"):

@@ -137,3 +137,22 @@ def test_tradeoff_command_has_no_nlp_options(tmp_path, capsys, flag):
     with pytest.raises(SystemExit) as exc:
         main(["tradeoff", "--quick", flag, "--out", str(tmp_path)])
     assert exc.value.code == 2 and f"unrecognized arguments: {flag}" in capsys.readouterr().err
+
+
+def test_force_bounded_rail_qp_is_solved_by_the_riccati_interior_point_method():
+    """dtqp's default on the force-bounded S4 QP (physical units, active bounds): the interior point method
+    on Riccati steps, certified, and more accurate than Clarabel ("AlmostSolved", equality residual ~1e-7)."""
+    from dtqp.certificate import kkt_residuals
+
+    cfg = StudyConfig(nt=61, horizon=0.6, force_bound=20.0)
+    problem, _ = LQCase(cfg, "active", SECONDARY)([THESIS_REFERENCE_SECONDARY[n] for n in SECONDARY])
+    tr = dtqp.transcribe(problem, nt=cfg.nt)
+    sol = dtqp.solve(tr)
+    assert sol.backend == "riccati" and sol.status is dtqp.Status.OPTIMAL and sol.certificate.certified
+    assert "solved by the interior point method with Riccati Newton steps" in sol.message
+    assert np.max(np.abs(sol.U)) == pytest.approx(20.0, rel=1e-9)
+    m = sol.multipliers
+    primal, dual, gap = kkt_residuals(tr.qp, sol.z, m.y_eq, m.y_ineq, m.bounds)
+    assert primal < 1e-12 and dual < 1e-8 and gap < 1e-8
+    ref = dtqp.solve(tr, solver="clarabel", options={"tol": 1e-10})
+    assert sol.objective == pytest.approx(ref.objective, rel=1e-5)
