@@ -11,17 +11,18 @@ inner optimal value: one extra QP per plant variable and iterate), and the simul
 outer iterations, inner solves, wall time, the objective reached, and each time's ratio to the exact-gradient
 run. Issue 4's targets: exact ≥ 5x faster than fd; exact well under a minute at nt = 1000.
 
-Measured on this 2-core machine (2026-12-13), T = 1 s, periodic track, 80 m/s:
+Measured on this 2-core machine, quiet (2026-12-13, after the transcription, equilibration, stage-map and
+gradient speed-ups), T = 1 s, periodic track, 80 m/s:
 
-    nt = 101:  exact 2.0 s (8 outer it, 14 QPs) | fd 3.6 s (8 it, 56 QPs) 1.7x | NLP 4.1 s 1.9x
-    nt = 1000: exact 45 s (7 it, 13 QPs)        | fd 98 s (8 it, 56 QPs) 2.2x | NLP 186 s 4.1x
+    nt = 101:  exact 0.51 s (8 outer it, 14 QPs) | fd 1.39 s (8 it, 56 QPs) 2.7x | NLP 4.2 s 8.2x
+    nt = 1000: exact 5.6 s (7 it, 13 QPs)        | fd 12.1 s (8 it, 56 QPs) 2.2x | NLP 60 s 10.7x
 
-Both targets are missed. Forward differences cost n + 1 = 4 QPs per gradient for three plant variables, so
-with equal outer iterations fd can be at most ~4x slower than a free exact gradient; here one exact
-evaluation costs about 2.5 inner solves, because ``dtqp.objective_gradient`` assembles one complex-step QP
-per plant variable (at nt = 1000: update 0.2 s, solve 0.5 s of which scaling/setup 0.35 s, gradient
-1.0-1.7 s). The NLP reaches another corner of the plant box (k_sy at its lower bound, objective 1.87 vs
-3.67e-3) — a local optimum.
+The 5x target is missed, and cannot be met with three plant variables: forward differences cost n + 1 = 4
+QPs per gradient, so with these iteration counts fd is at most 56 / 13 = 4.3x slower than a free exact
+gradient. Here one exact evaluation (update, QP, gradient) costs about 2x an fd QP: the complex-step
+gradient evaluates the Lagrangian once per plant variable (0.1-0.2 s for the three at nt = 1000, mostly the
+LinearCombination algebra of the defects on (N, 34, 34) complex blocks). The NLP reaches another corner of the plant box (k_sy
+at its lower bound, objective 1.87 vs 3.67e-3) — a local optimum.
 """
 from __future__ import annotations
 
