@@ -15,13 +15,16 @@ system leaves
 
 an equality-constrained QP with the Hessian ``H`` plus a diagonal — so a stage-wise solver (the Riccati sweep
 of :mod:`dtqp.backends.riccati_`, the HPIPM approach) takes every step, in ``O(N n³)``. Mehrotra's
-predictor–corrector chooses the centring; both steps solve the same system with two right-hand sides.
+predictor–corrector chooses the centring; both steps solve the same system with two right-hand sides (two
+calls of ``newton``: the sweep carries the right-hand side as a constant augmented state, so each call
+factors again — reusing the factorization for the corrector is left for later).
 Start: the equality-constrained optimum (which the caller has) with slacks and multipliers at least 1 — the
 QP is equilibrated before it gets here, so 1 is the natural scale.
 
 Convergence: relative primal residual (equality rows and slack definitions), relative dual residual and the
 relative complementarity ``Σ s λ / (1 + |objective|)`` all at most ``tol`` — the measures of
-:func:`dtqp.certificate.kkt_residuals`, so a converged point certifies.
+:func:`dtqp.certificate.kkt_residuals` (there the gap is taken on ``z`` instead of the slacks, which agree
+at convergence), so a converged point certifies.
 """
 from __future__ import annotations
 
