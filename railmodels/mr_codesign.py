@@ -51,16 +51,16 @@ Forward check (:meth:`MRCase.forward_check`): the vehicle + damper ODE driven by
 interpolated linearly between the nodes (the control the TR defects imply), integrated by scipy Radau with
 this Jacobian at ``rtol = 1e-10``, compared with the NLP states, forces and index.
 
-Measured (IPOPT, periodic track, TR/CTR; times on a shared 2-core machine under varying load: S3 at nt 101
-took 772 s under heavy load, 215 s under light load; the smoothing ``eps`` changes the forward checks below
-by less than 2e-5):
+Measured (IPOPT, periodic track, TR/CTR; times on a shared 2-core machine: the nt 101 rows re-run on a
+quiet machine with the current code, the nt 41 rows earlier under load; S3 at nt 101 once took 772 s under
+heavy load; the smoothing ``eps`` changes the forward checks below by less than 2e-5):
 
 ======  ==============  ============  =========================================  =======  ========
 case    mesh            objective     plant [N/m]                                status   time [s]
 ======  ==============  ============  =========================================  =======  ========
-S3      nt 101, T 1 s   103.29        k_sx 1.0e8, k_sy 1.0e5, k_sz 1.0e5         optimal  215
-G3      nt 101, T 1 s   1074.27       k_px 1.07e7, k_py 1.0e8                    optimal  118
-P3      nt 101, T 1 s   1.913e-3      k_px 4.44e7, k_py 1.0e8                    optimal  58
+S3      nt 101, T 1 s   103.29        k_sx 1.0e8, k_sy 1.0e5, k_sz 1.0e5         optimal  195
+G3      nt 101, T 1 s   1074.27       k_px 1.07e7, k_py 1.0e8                    optimal  30
+P3      nt 101, T 1 s   1.913e-3      k_px 4.44e7, k_py 1.0e8                    optimal  21
 S3      nt 41, T 0.4 s  0.2648        k_sx 1.0e8, k_sy 1.0e8, k_sz 1.0e5         optimal  245
 G3      nt 41, T 0.4 s  176.68        k_px 4.89e7, k_py 1.0e8                    optimal  91
 P3      nt 41, T 0.4 s  4.979e-4      k_px 3.88e7, k_py 1.0e8                    optimal  50
