@@ -13,6 +13,10 @@ equality-constrained variant (the ``kkt`` backend takes no bounds). For each nt,
 * peak traced memory (``tracemalloc``) of one warm and one cold riccati solve, and per mesh point (linear growth
   shows as a constant per-point figure; qdldl's C allocations are invisible to tracemalloc, so no kkt column).
 
+``--active-bounds`` runs only the problems with active bounds (the 34-state problem with ``|u| ≤ 1, 0.3`` at
+``--nt``, rail S4 with 20 and 200 N force bounds at ``--s4-nt``): ``dtqp.solve`` end to end with the default —
+the interior point method on Riccati steps — against PIQP and Clarabel.
+
 ``--s4`` adds the 17-DOF rail car S4 problem of ``railmodels.studies`` (34 states, 4 actuators, physical units,
 TR/CTR) at ``--s4-nt`` points: riccati (warm, on the unscaled QP) against the ``kkt`` backend and the bare
 KKT solve on the equilibrated QP that ``dtqp.solve`` hands them (unscaled, they lose all accuracy), and
@@ -66,7 +70,13 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--s4", action="store_true", help="also the 17-DOF rail S4 problem")
     parser.add_argument("--s4-nt", type=int, nargs="+", default=[301, 1000])
+    parser.add_argument("--active-bounds", action="store_true",
+                        help="only the problems with active bounds: the interior point method on Riccati steps "
+                             "against PIQP and Clarabel (34-state |u| <= 1, 0.3; rail S4 at 20 and 200 N)")
     args = parser.parse_args(argv)
+    if args.active_bounds:
+        active_bounds(args.nt, args.s4_nt)
+        return
     if args.s4:
         rail_s4(args.s4_nt, args.repeat)
     problem, data = make_problem(False)
@@ -157,6 +167,38 @@ def rail_s4(nts: list[int], repeat: int) -> None:
         print(f"backend: riccati {t_r * 1e3:.1f} ms, kkt {t_k * 1e3:.1f} ms (x{t_k / t_r:.1f}), bare KKT "
               f"{t_b * 1e3:.1f} ms (x{t_b / t_r:.1f}); riccati objective rel. err. {abs(tr.qp.objective(r.z) - ref) / abs(ref):.1e}")
         print("dtqp.solve end to end: " + "; ".join(line), flush=True)
+
+
+def active_bounds(nts: list[int], s4_nts: list[int]) -> None:
+    """``dtqp.solve`` end to end with active bounds: the default (riccati: interior point method with Riccati
+    Newton steps) against PIQP and Clarabel on the same transcription; objectives against the default's."""
+    from railmodels.studies import SECONDARY, LQCase, StudyConfig
+    from railmodels.vehicles import THESIS_REFERENCE_SECONDARY
+
+    problem, _ = make_problem(False)
+    cases = [(f"34-state, |u| <= {umax:g}, nt = {nt}",
+              problem.replace(bounds=[*problem.bounds, ("u", [-umax] * NU, [umax] * NU)]), nt)
+             for umax in (1.0, 0.3) for nt in nts]
+    theta = [THESIS_REFERENCE_SECONDARY[n] for n in SECONDARY]
+    cases += [(f"rail S4, |u| <= {fb:g} N, nt = {nt}",
+               LQCase(StudyConfig(nt=nt, force_bound=fb), "active", SECONDARY).problem(theta)[0], nt)
+              for fb in (20.0, 200.0) for nt in s4_nts]
+    print(f"\n=== active bounds: dtqp.solve end to end (ms), objective rel. diff. against the default ===")
+    for label, prob, nt in cases:
+        tr = dtqp.transcribe(prob, nt=nt)
+        cells = []
+        base = None
+        for solver in (None, "piqp", "clarabel"):
+            t, sol = best_of(lambda: dtqp.solve(tr, solver=solver), 1)
+            if base is None:
+                base = sol
+                ipm = sol.info.get("riccati", {}).get("ipm", {}) if isinstance(sol.info, dict) else {}
+                cells.append(f"default {t * 1e3:.0f} ms ({sol.status.value}, {ipm.get('iterations', '-')} IPM it., "
+                             f"certified {sol.certificate.certified if sol.certificate else False})")
+                continue
+            diff = abs(sol.objective - base.objective) / abs(base.objective) if sol.status.is_optimal else float("nan")
+            cells.append(f"{solver} {t * 1e3:.0f} ms ({sol.status.value}, {diff:.1e})")
+        print(f"{label:34s} " + "; ".join(cells), flush=True)
 
 
 if __name__ == "__main__":
