@@ -6,11 +6,11 @@ solution when the problem is equality-constrained or its inequalities are inacti
 active bounds by an interior point method whose Newton steps are the same sweep, and otherwise (inequality
 rows, couplings across stages) hands the QP, stated in the result's message, to the generic choice: the
 direct sparse KKT solve for equality-constrained problems, Clarabel when there are inequalities or bounds and
-for linear programs. When the default backend does not reach an
-optimum, or its optimum does not certify, the solve is repeated once with Clarabel and the result's message
-says so (a named ``solver`` is never replaced). Every solve is checked for convexity first (a problem whose Hessian is not
-PSD on the feasible subspace raises :class:`~dtqp.errors.NonConvexError`) and certified afterwards on the
-unscaled QP.
+for linear programs. When the default backend does not reach an optimum, or its optimum does not certify, the
+solve is repeated once with Clarabel and the result's message says so (a named ``solver`` is never replaced).
+Every solve is checked for convexity first (a problem whose Hessian is not PSD on the feasible subspace raises
+:class:`~dtqp.errors.NonConvexError`) and certified afterwards (residuals measured on the equilibrated QP,
+unit-free).
 """
 from __future__ import annotations
 
@@ -154,10 +154,8 @@ def solve(problem: LQProblem | MultiphaseProblem | Transcription | MultiphaseTra
         timings["setup"] = time.perf_counter() - t0
         result: BackendResult = backend.solve(scaled.qp, opts, warm)
         name, certified = chosen, _certified(scaled, result, convexity)
-        if attempt is not None and result.status.is_optimal and not certified:
-            logger.info("dtqp: the reused equilibration did not certify; re-solving with a fresh one")
-            continue
-        if solver is None and not certified and name != FALLBACK_SOLVER:
+        stale = attempt is not None and result.status.is_optimal  # suspect the reused equilibration first
+        if solver is None and not certified and not stale and name != FALLBACK_SOLVER:
             result, name, certified = _fall_back(tr, scaled, result, name, opts, convexity)
         if certified or attempt is None:
             break
