@@ -8,20 +8,22 @@ with coefficient blocks ``C_b`` of shape ``(n_s, dim, n_b)`` (``None`` means the
 blocks ``I_b`` of shape ``(n_s, n_b)``, plus optional scattered entries ``(s, i, column, value)`` for maps whose
 coefficients are sparse within a block (a pseudospectral differentiation matrix couples component ``i`` of
 every node with component ``i`` only). Defects (one sample per interval), variables at quadrature points,
-path and boundary constraints are all such maps, so one vectorized COO assembly serves all of them: there is
-no loop over mesh points anywhere in transcription.
+path and boundary constraints are all such maps, so one vectorized assembly from their blocks
+(:mod:`dtqp.blocks`) serves all of them: there is no loop over mesh points anywhere in transcription.
 
 :class:`LinearCombination` is the algebra used to *derive* such maps (``x_m = (x_k + x_{k+1})/2 + ...``): a
 dict from a variable block name to per-sample coefficient arrays, with sums, per-sample scalings and
-left-multiplication by per-sample matrices.
+left-multiplication by per-sample matrices; coefficients that are the same on every sample (constant
+matrices on a uniform mesh) stay one matrix through it.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import NDArray
+
+from .blocks import Block
 
 
 @dataclass
@@ -61,65 +63,23 @@ class StackedAffine:
 
     def coo(self) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray]:
         """Rows (``s * dim + i``), columns and values of the linear part, duplicates not summed."""
-        rows, cols, vals = [], [], []
-        ns, dim = self.n_samples, self.dim
-        for coef, index in zip(self.coefs, self.indices):
-            nb = index.shape[1]
-            if coef is None:
-                rows.append((np.arange(ns)[:, None] * dim + np.arange(dim)).ravel())
-                cols.append(index.ravel())
-                vals.append(np.ones(ns * dim))
-            else:
-                r = np.broadcast_to((np.arange(ns)[:, None] * dim + np.arange(dim))[:, :, None], (ns, dim, nb))
-                c = np.broadcast_to(index[:, None, :], (ns, dim, nb))
-                rows.append(r.ravel())
-                cols.append(c.ravel())
-                vals.append(np.broadcast_to(coef, (ns, dim, nb)).ravel())
-        for s_, i, col, v in self.entries:
-            rows.append(s_ * dim + i)
-            cols.append(col)
-            vals.append(v)
-        if not rows:
+        parts = [block.coo() for block in self.blocks()] + [self.entry_coo()]
+        return tuple(np.concatenate([part[i].ravel() for part in parts]) for i in range(3))
+
+    def entry_coo(self) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray]:
+        """Rows, columns and values of the scattered entries alone."""
+        if not self.entries:
             return np.zeros(0, np.intp), np.zeros(0, np.intp), np.zeros(0)
-        return np.concatenate(rows), np.concatenate(cols), np.concatenate(vals)
+        return tuple(np.concatenate(part) for part in zip(*[(s_ * self.dim + i, col, v)
+                                                             for s_, i, col, v in self.entries]))
 
-    def csc(self, n_cols: int) -> sp.csc_matrix:
-        """The linear part as a canonical CSC matrix, built without a general sort or duplicate summation.
-
-        A coefficient block puts, for sample ``s`` and its variable ``j``, one *run* into column
-        ``index[s, j]``: the ``dim`` consecutive rows of sample ``s`` with values ``coef[s, :, j]``. Only the
-        runs are ordered (by column, then sample) and each block is scattered into place in one pass. Only
-        valid when no two blocks of a sample refer to the same variable (true for defects: ``x_k, x_{k+1},
-        u_k, ...`` are distinct). A map with identity blocks or scattered entries goes through COO
-        (duplicates summed).
-        """
+    def blocks(self, first_row: int = 0) -> list[Block]:
+        """The coefficient blocks as :class:`~dtqp.blocks.Block` s: sample ``s`` owns rows ``first_row + s · dim
+        + i`` (identity blocks as identity matrices; scattered entries are not blocks)."""
         ns, dim = self.n_samples, self.dim
-        shape = (ns * dim, n_cols)
-        if self.entries or any(coef is None for coef in self.coefs):
-            rows, cols, vals = self.coo()
-            m = sp.coo_matrix((vals, (rows, cols)), shape=shape).tocsc()
-            m.sum_duplicates()
-            return m
-        if not self.coefs:
-            return sp.csc_matrix(shape)
-        index = np.concatenate(self.indices, axis=1)
-        cols = index.ravel()
-        samples = np.broadcast_to(np.arange(ns)[:, None], index.shape).ravel()
-        order = np.argsort(cols * ns + samples)
-        position = np.empty_like(order)  # run -> its place in column order
-        position[order] = np.arange(order.size)
-        position = position.reshape(index.shape)
-        data = np.empty((order.size, dim), np.result_type(*self.coefs))
-        first = 0
-        for coef, block in zip(self.coefs, self.indices):
-            nb = block.shape[1]
-            data[position[:, first:first + nb]] = np.swapaxes(np.broadcast_to(coef, (ns, dim, nb)), 1, 2)
-            first += nb
-        index_dtype = np.int32 if max(data.size, *shape) < np.iinfo(np.int32).max else np.int64
-        indices = (samples[order].astype(index_dtype)[:, None] * dim + np.arange(dim, dtype=index_dtype)).ravel()
-        indptr = np.zeros(n_cols + 1, index_dtype)
-        np.cumsum(np.bincount(cols, minlength=n_cols) * dim, out=indptr[1:])
-        return sp.csc_matrix((data.ravel(), indices, indptr), shape=shape)
+        rows = first_row + np.arange(ns * dim).reshape(ns, dim)
+        return [Block(rows, index, np.broadcast_to(np.eye(dim), (ns, dim, dim)) if coef is None else coef)
+                for coef, index in zip(self.coefs, self.indices)]
 
     def evaluate(self, z: NDArray) -> NDArray:
         """The values ``(n_samples, dim)`` at a decision vector ``z``."""
@@ -133,96 +93,111 @@ class StackedAffine:
         return out
 
 
-def quadratic_coo(left: StackedAffine, right: StackedAffine, weight: NDArray, symmetric: bool
-                  ) -> tuple[list, list, list, list, list, complex | float]:
-    r"""COO pieces of :math:`\sum_s l_s^\top W_s r_s` as ``zᵀ K z + gᵀ z + c``.
+def quadratic_blocks(left: StackedAffine, right: StackedAffine, weights: NDArray, matrix: NDArray, symmetric: bool
+                     ) -> tuple[list[Block], list, list, complex | float]:
+    r""":math:`\sum_s w_s\, l_s^\top M_s r_s` as ``½ zᵀ H z + gᵀ z + c``: the Hessian as blocks, exactly symmetric.
 
     Parameters
     ----------
-    weight : ``(n_s, dim_l, dim_r)`` per-sample weights (quadrature weight already applied).
-    symmetric : ``left`` and ``right`` are the same map; then the Hessian entries ``K + Kᵀ`` are produced
-        directly (values ``Cᵀ (W + Wᵀ) C``) and no transpose is needed.
+    weights : ``(n_s,)`` quadrature weights.
+    matrix : ``(n_s, dim_l, dim_r)`` per-sample matrices (a broadcast view when constant: the symmetric part
+        is then formed once, not per sample).
+    symmetric : ``left`` and ``right`` are the same map; then ``H = Σ_ab C_aᵀ W_s C_b`` over its blocks with
+        ``W_s = w_s (M_s + M_sᵀ)``.
 
     Returns
     -------
-    ``(h_rows, h_cols, h_vals, g_index, g_vals, constant)``: Hessian COO pieces of ``H`` (``½ zᵀ H z``
-    convention, i.e. ``H = K + Kᵀ``), gradient pieces and the constant. Each piece is an array whose entries
-    in C order are the COO entries (Hessian rows and columns are broadcast views, not copies).
+    ``(hessian, g_index, g_vals, constant)``. ``hessian`` holds each block pair once with its mirror image
+    (the same values, transposed), so the summed entries are exactly symmetric; a diagonal pair
+    ``C_aᵀ W C_a`` is symmetrized (an identity one, ``W``, already is). Gradient pieces are arrays whose
+    entries in C order are the entries.
     """
     if left.entries or right.entries:
-        raise NotImplementedError("quadratic_coo takes block maps only (no scattered entries)")
-    hr, hc, hv, gi, gv = [], [], [], [], []
-    ol, orr = left.offset_or_zero(), right.offset_or_zero()
-    wsym = weight + np.swapaxes(weight, 1, 2) if symmetric else None
-    for cl, il in zip(left.coefs, left.indices):
-        # linear part from the right offset: (C_l z)ᵀ W o_r  -> gradient C_lᵀ W o_r
-        wo = np.einsum("sij,sj->si", weight, orr)
-        gi.append(il.ravel())
-        gv.append((wo if cl is None else np.einsum("sik,si->sk", cl, wo)).ravel())
-        pairs = zip(right.coefs, right.indices)
-        for cr, ir in pairs:
-            wmat = wsym if symmetric else weight
-            block = wmat if cl is None else np.einsum("sik,sij->skj", cl, wmat)
-            if cr is not None:
-                block = np.einsum("skj,sjm->skm", block, cr)
-            ns, nl, nr = block.shape
-            rows = np.broadcast_to(il[:, :, None], (ns, nl, nr))
-            cols = np.broadcast_to(ir[:, None, :], (ns, nl, nr))
-            vals = block
-            hr.append(rows)
-            hc.append(cols)
-            hv.append(vals)
-            if not symmetric:
-                hr.append(cols)
-                hc.append(rows)
-                hv.append(vals)
-    for cr, ir in zip(right.coefs, right.indices):
-        ow = np.einsum("si,sij->sj", ol, weight)
-        gi.append(ir.ravel())
-        gv.append((ow if cr is None else np.einsum("sj,sjm->sm", ow, cr)).ravel())
-    constant = np.einsum("si,sij,sj->", ol, weight, orr)
-    return hr, hc, hv, gi, gv, constant
+        raise NotImplementedError("quadratic_blocks takes block maps only (no scattered entries)")
+    hessian, gi, gv = [], [], []
+    m = per_sample(matrix)
+    core = m + np.swapaxes(m, 1, 2) if symmetric else m
+    for a, (cl, il) in enumerate(zip(left.coefs, left.indices)):
+        if right.offset is not None:  # (C_l z)ᵀ W o_r: gradient C_lᵀ W o_r
+            wo = weights[:, None] * np.einsum("sij,sj->si", m, right.offset)
+            gi.append(il.ravel())
+            gv.append((wo if cl is None else np.einsum("sik,si->sk", cl, wo)).ravel())
+        left_core = core if cl is None else np.matmul(np.swapaxes(per_sample(cl), 1, 2), core)
+        for b, (cr, ir) in enumerate(zip(right.coefs, right.indices)):
+            if symmetric and b < a:
+                continue  # the mirror image of pair (b, a)
+            # C_lᵀ M C_r on the fewest samples (one when constant), then the weights: one full array per pair
+            pair = left_core if cr is None else np.matmul(left_core, per_sample(cr))
+            if symmetric and a == b and cl is not None:
+                pair = 0.5 * (pair + np.swapaxes(pair, 1, 2))
+            block = weights[:, None, None] * pair
+            if symmetric and a == b:
+                hessian.append(Block(il, ir, block))
+            else:
+                hessian += [Block(il, ir, block), Block(ir, il, np.swapaxes(block, 1, 2))]
+    if left.offset is not None:  # o_lᵀ W (C_r z)
+        ow = weights[:, None] * np.einsum("si,sij->sj", left.offset, m)
+        for cr, ir in zip(right.coefs, right.indices):
+            gi.append(ir.ravel())
+            gv.append((ow if cr is None else np.einsum("sj,sjm->sm", ow, cr)).ravel())
+    constant = 0.0
+    if left.offset is not None and right.offset is not None:
+        constant = weights @ np.einsum("si,sij,sj->s", left.offset, np.broadcast_to(m, matrix.shape), right.offset)
+    return hessian, gi, gv, constant
+
+
+def per_sample(a: NDArray) -> NDArray:
+    """``a`` with a leading sample axis of length 1 when it holds the same value for every sample (a broadcast
+    view, as constant problem matrices are), else ``a`` itself: arithmetic on the result stays that small."""
+    a = np.asarray(a)
+    return a[:1] if a.ndim and a.shape[0] > 1 and a.strides[0] == 0 else a
 
 
 class LinearCombination:
     """Per-sample linear combination of variable blocks plus an offset, used to derive defect formulas.
 
     ``terms[key]`` is an ``(n_s, dim, n_key)`` coefficient array applied to block ``key`` (e.g. ``"xk"``,
-    ``"xk1"``, ``"uk"``, ``"uk1"``, ``"um"``, ``"p"``); ``offset`` is ``(n_s, dim)``.
+    ``"xk1"``, ``"uk"``, ``"uk1"``, ``"um"``, ``"p"``); ``offset`` is ``(n_s, dim)``. A coefficient or offset
+    that is the same on every sample is kept with a sample axis of length 1 (see :func:`per_sample`), so the
+    algebra of constant-coefficient defects on a uniform mesh costs one small matrix per term; numpy
+    broadcasting combines such terms with per-sample ones, and :meth:`to_affine` expands them as views.
     """
 
-    def __init__(self, terms: dict[str, NDArray], offset: NDArray) -> None:
-        self.terms = terms
-        self.offset = offset
+    def __init__(self, terms: dict[str, NDArray], offset: NDArray, n_samples: int | None = None) -> None:
+        self.terms = {key: per_sample(value) for key, value in terms.items()}
+        self.offset = per_sample(offset)
+        sizes = [value.shape[0] for value in self.terms.values()] + [self.offset.shape[0]]
+        self.n_samples = max(sizes) if n_samples is None else n_samples
 
     def __add__(self, other: LinearCombination) -> LinearCombination:
         terms = dict(self.terms)
         for key, value in other.terms.items():
             terms[key] = terms[key] + value if key in terms else value
-        return LinearCombination(terms, self.offset + other.offset)
+        return LinearCombination(terms, self.offset + other.offset, max(self.n_samples, other.n_samples))
 
     def __sub__(self, other: LinearCombination) -> LinearCombination:
         terms = dict(self.terms)
         for key, value in other.terms.items():
             terms[key] = terms[key] - value if key in terms else -value
-        return LinearCombination(terms, self.offset - other.offset)
+        return LinearCombination(terms, self.offset - other.offset, max(self.n_samples, other.n_samples))
 
     def scale(self, factor: NDArray | float) -> LinearCombination:
-        """Multiply by a scalar or by a per-sample scalar ``(n_s,)``."""
-        f = np.asarray(factor)
+        """Multiply by a scalar or by a per-sample scalar (``(n_s,)``, or ``(1,)`` for the same on every sample)."""
+        f = per_sample(factor)
         fm = f[:, None, None] if f.ndim == 1 else f
         fo = f[:, None] if f.ndim == 1 else f
-        return LinearCombination({k: v * fm for k, v in self.terms.items()}, self.offset * fo)
+        return LinearCombination({k: v * fm for k, v in self.terms.items()}, self.offset * fo, self.n_samples)
 
     def left_multiply(self, matrix: NDArray) -> LinearCombination:
         """Left-multiply every sample by ``matrix[s]`` (``(n_s, m, dim)``)."""
+        matrix = per_sample(matrix)
         return LinearCombination({k: np.einsum("sij,sjk->sik", matrix, v) for k, v in self.terms.items()},
-                                 np.einsum("sij,sj->si", matrix, self.offset))
+                                 np.einsum("sij,sj->si", matrix, self.offset), self.n_samples)
 
     def to_affine(self, indices: dict[str, NDArray[np.intp]]) -> StackedAffine:
-        """Bind block names to index arrays ``(n_s, n_key)``."""
-        ns, dim = self.offset.shape
-        out = StackedAffine(dim, ns, offset=self.offset)
+        """Bind block names to index arrays ``(n_s, n_key)`` (coefficients of length-1 sample axes broadcast)."""
+        ns, dim = self.n_samples, self.offset.shape[1]
+        out = StackedAffine(dim, ns, offset=np.broadcast_to(self.offset, (ns, dim)))
         for key, coef in self.terms.items():
-            out.add_block(coef, indices[key])
+            out.add_block(np.broadcast_to(coef, (ns, *coef.shape[1:])), indices[key])
         return out

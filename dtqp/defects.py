@@ -35,7 +35,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
-from .affine import LinearCombination, StackedAffine
+from .affine import LinearCombination, StackedAffine, per_sample
 from .errors import ValidationError
 from .layout import Layout
 from .mesh import differentiation_matrix, lgl_intervals, lgl_nodes
@@ -55,6 +55,10 @@ class Discretization:
     """Problem matrices sampled on the mesh, shared by defect methods and quadratures.
 
     Node arrays have a leading axis of length ``n_points``; midpoint arrays of length ``n_points - 1``.
+    ``h`` holds the interval lengths; ``step`` is the same as a per-sample factor of the defect algebra: on a
+    uniform mesh (lengths equal up to the rounding of the points) one length ``(t_N - t_0) / N`` of shape
+    ``(1,)``, so that constant-coefficient defects stay one matrix per term (see
+    :class:`~dtqp.affine.LinearCombination`).
     """
 
     problem: LQProblem
@@ -63,6 +67,9 @@ class Discretization:
     def __post_init__(self) -> None:
         self.h = np.diff(self.t)
         self.tm = 0.5 * (self.t[1:] + self.t[:-1])
+        rounding = 16 * np.finfo(float).eps * max(abs(self.t[0]), abs(self.t[-1]))
+        uniform = np.ptp(self.h) <= rounding
+        self.step = np.array([(self.t[-1] - self.t[0]) / self.h.size]) if uniform else self.h
         self._cache: dict[tuple[str, str], NDArray] = {}
 
     def at(self, name: str, where: str = "nodes") -> NDArray:
@@ -81,8 +88,7 @@ class Discretization:
 
     def identity(self, key: str) -> LinearCombination:
         n = self.problem.n_states
-        ns = self.h.size
-        return LinearCombination({key: np.broadcast_to(np.eye(n), (ns, n, n))}, np.zeros((ns, n)))
+        return LinearCombination({key: np.eye(n)[None]}, np.zeros((1, n)), self.h.size)
 
     def f_mid(self, x_mid: LinearCombination) -> LinearCombination:
         """``f_m = A_m x_m + B_m um + G_m p + d_m`` for a midpoint state expression."""
@@ -92,7 +98,7 @@ class Discretization:
     def hermite_midpoint(self) -> LinearCombination:
         """``x_m = (x_k + x_{k+1})/2 + h/8 (f_k - f_{k+1})``, the cubic Hermite midpoint."""
         return ((self.identity("xk") + self.identity("xk1")).scale(0.5)
-                + (self.f_node("k") - self.f_node("k1")).scale(self.h / 8))
+                + (self.f_node("k") - self.f_node("k1")).scale(self.step / 8))
 
 
 class DefectMethod:
@@ -148,7 +154,7 @@ class ForwardEuler(DefectMethod):
     name, aliases, order = "forward-euler", ("EF", "euler"), 1
 
     def defects(self, disc: Discretization) -> LinearCombination:
-        return disc.identity("xk1") - disc.identity("xk") - disc.f_node("k").scale(disc.h)
+        return disc.identity("xk1") - disc.identity("xk") - disc.f_node("k").scale(disc.step)
 
 
 class Trapezoidal(DefectMethod):
@@ -156,7 +162,7 @@ class Trapezoidal(DefectMethod):
 
     def defects(self, disc: Discretization) -> LinearCombination:
         return (disc.identity("xk1") - disc.identity("xk")
-                - (disc.f_node("k") + disc.f_node("k1")).scale(disc.h / 2))
+                - (disc.f_node("k") + disc.f_node("k1")).scale(disc.step / 2))
 
 
 class HermiteSimpson(DefectMethod):
@@ -165,14 +171,14 @@ class HermiteSimpson(DefectMethod):
     def defects(self, disc: Discretization) -> LinearCombination:
         f_m = disc.f_mid(disc.hermite_midpoint())
         return (disc.identity("xk1") - disc.identity("xk")
-                - (disc.f_node("k") + f_m.scale(4.0) + disc.f_node("k1")).scale(disc.h / 6))
+                - (disc.f_node("k") + f_m.scale(4.0) + disc.f_node("k1")).scale(disc.step / 6))
 
 
 class RungeKutta4(DefectMethod):
     name, aliases, order, midpoint_controls = "rk4", ("RK4", "runge-kutta-4"), 4, True
 
     def defects(self, disc: Discretization) -> LinearCombination:
-        h = disc.h
+        h = disc.step
         xk = disc.identity("xk")
         k1 = disc.f_node("k")
         k2 = disc.f_mid(xk + k1.scale(h / 2))
@@ -199,9 +205,12 @@ class ZeroOrderHold(DefectMethod):
         A = prob.A.value
         h = disc.h
         ns = h.size
-        # distinct interval lengths (an equidistant mesh has one): matrix exponentials are computed once each
-        h_unique, inverse = np.unique(np.round(h, 14), return_inverse=True)
-        h_unique = np.array([h[inverse == i][0] for i in range(h_unique.size)])
+        # distinct interval lengths (a uniform mesh has one): matrix exponentials are computed once each
+        if disc.step.size == 1:
+            h_unique, inverse = disc.step, np.zeros(ns, np.intp)
+        else:
+            h_unique, inverse = np.unique(np.round(h, 14), return_inverse=True)
+            h_unique = np.array([h[inverse == i][0] for i in range(h_unique.size)])
         inputs = [("p", prob.G), ("d", prob.d)]
         first_order = len(self.holds) > 1
         if all(m.is_constant for m in (prob.B, prob.G, prob.d)):
@@ -217,31 +226,39 @@ class ZeroOrderHold(DefectMethod):
                 col += w
             if first_order:
                 M[:, nx:nx + nu, col:col + nu] = np.eye(nu)
-            E = scipy.linalg.expm(M * h_unique[:, None, None])[inverse]
+            E = _per_interval(scipy.linalg.expm(M * h_unique[:, None, None]), inverse)
             Phi = E[:, :nx, :nx]
             blocks = np.split(E[:, :nx, nx:], np.cumsum(widths)[:-1], axis=2)
             gam = {"p": blocks[1], "d": blocks[2]}
             if first_order:  # ∫ e^{A(h-s)} B (s/h) ds for u_{k+1}, the rest of ∫ e^{A(h-s)} B ds for u_k
-                gam["uk1"] = blocks[3] / h[:, None, None]
-                gam["uk"] = blocks[0] - gam["uk1"]
+                h_each = per_sample(_per_interval(h_unique, inverse))
+                gam["uk1"] = per_sample(blocks[3]) / h_each[:, None, None]
+                gam["uk"] = per_sample(blocks[0]) - gam["uk1"]
             else:
                 gam["uk"] = blocks[0]
         else:
             nodes, weights = np.polynomial.legendre.leggauss(self.n_gauss)
             s = 0.5 * (nodes + 1.0)  # on [0, 1]
-            Phi = scipy.linalg.expm(A * h_unique[:, None, None])[inverse]
+            Phi = _per_interval(scipy.linalg.expm(A * h_unique[:, None, None]), inverse)
             # e^{A h (1 - s_j)} for every distinct h and node
-            Ej = scipy.linalg.expm(A * (h_unique[:, None] * (1.0 - s))[:, :, None, None])[inverse]
+            Ej = _per_interval(scipy.linalg.expm(A * (h_unique[:, None] * (1.0 - s))[:, :, None, None]), inverse)
             times = (disc.t[:-1, None] + h[:, None] * s).ravel()
             gam = {}
             for key, mat, phi in [(k, prob.B, f) for k, f in self.holds] + [(k, m, None) for k, m in inputs]:
                 vals = mat(times).reshape(ns, self.n_gauss, nx, mat.shape[1])
                 wj = weights if phi is None else weights * phi(s)
                 gam[key] = 0.5 * h[:, None, None] * np.einsum("j,sjab,sjbc->sac", wj, Ej, vals)
-        d_term = gam.pop("d")[:, :, 0]
-        terms = {"xk1": np.broadcast_to(np.eye(nx), (ns, nx, nx)), "xk": -Phi}
-        terms.update({key: -value for key, value in gam.items()})
-        return LinearCombination(terms, -d_term)
+        d_term = per_sample(gam.pop("d"))[:, :, 0]
+        terms = {"xk1": np.eye(nx)[None], "xk": -per_sample(Phi)}
+        terms.update({key: -per_sample(value) for key, value in gam.items()})
+        return LinearCombination(terms, -d_term, ns)
+
+
+def _per_interval(values: NDArray, inverse: NDArray[np.intp]) -> NDArray:
+    """``values[inverse]``: the value of every interval from those of the distinct lengths (one: a view)."""
+    if values.shape[0] == 1:
+        return np.broadcast_to(values, (inverse.size, *values.shape[1:]))
+    return values[inverse]
 
 
 class FirstOrderHold(ZeroOrderHold):

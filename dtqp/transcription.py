@@ -5,27 +5,32 @@ Steps (all vectorized over mesh points):
 1. mesh ``t`` (:mod:`dtqp.mesh`) and the problem matrices sampled on it (:class:`~dtqp.defects.Discretization`);
 2. the variable layout ``z ↔ (U, Um, X, P)`` (:mod:`dtqp.layout`);
 3. every variable at the quadrature samples (nodes, and midpoints for CQHS) as a stacked affine map of ``z``;
-   each objective term ``ℓᵀ M r`` becomes ``Σ_s w_s ℓ_sᵀ M(t_s) r_s`` — a COO block per term (:mod:`dtqp.affine`);
+   each objective term ``ℓᵀ M r`` becomes ``Σ_s w_s ℓ_sᵀ M(t_s) r_s`` — dense per-sample Hessian blocks and
+   gradient pieces per term (:func:`dtqp.affine.quadratic_blocks`);
 4. the defects of the chosen method (:mod:`dtqp.defects`), linear path and boundary constraints, and bounds
-   (several bounds on one variable intersect; variables with ``lb = ub`` become equality rows).
+   (several bounds on one variable intersect; variables with ``lb = ub`` become equality rows) — the blocks of
+   their maps, stacked row group by row group.
 
-The Hessian is assembled symmetric once (``H = K + Kᵀ`` for the DTQP form ``zᵀ K z``) and the constant offset
-is kept, so ``QPData.objective`` is the true cost. :class:`Transcription` keeps the COO structure, so
-:meth:`Transcription.update` with a problem of the same structure only recomputes values and scatters them
-into the existing CSC pattern (no new sparsity pattern).
+The matrices are placed directly in CSC from their blocks (:mod:`dtqp.blocks`: the runs are sorted, not the
+entries); blocks that overlap (the Hessian of midpoint quadratures, pseudospectral defects) go through COO
+with duplicates summed. The Hessian is assembled symmetric once (``H = K + Kᵀ`` for the DTQP form ``zᵀ K z``)
+and the constant offset is kept, so ``QPData.objective`` is the true cost. :class:`Transcription` keeps the
+patterns, so :meth:`Transcription.update` with a problem of the same structure only recomputes values and
+scatters them into the existing CSC pattern (no new sparsity pattern).
 """
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
-from .affine import StackedAffine, quadratic_coo
+from .affine import StackedAffine, quadratic_blocks
 from .backends import Backend, get_backend
+from .blocks import Block, BlockPattern
 from .defects import DefectMethod, Discretization, defect_method, interval_blocks
 from .errors import ValidationError
 from .layout import Layout
@@ -54,6 +59,16 @@ def accumulate(index: NDArray[np.intp], values: NDArray, n: int) -> NDArray:
     if np.iscomplexobj(values):
         return (np.bincount(index, values.real, n) + 1j * np.bincount(index, values.imag, n))
     return np.bincount(index, values, n)
+
+
+def _coo(blocks: list[Block], entries: tuple | None, shape: tuple[int, int]) -> tuple[NDArray, NDArray, NDArray]:
+    """Rows, columns and values of the entries of ``blocks`` and of the COO triple ``entries``, flattened
+    (in scipy's own index type, int32 when it fits, so that no conversion follows)."""
+    parts = [block.coo() for block in blocks] + ([entries] if entries is not None else [])
+    size = sum(part[0].size for part in parts)
+    index = np.int32 if max(size, *shape) < np.iinfo(np.int32).max else np.intp
+    return _flatten([p[0] for p in parts], index), _flatten([p[1] for p in parts], index), \
+        _flatten([p[2] for p in parts])
 
 
 class _Pattern:
@@ -132,46 +147,34 @@ def _transpose_permutation(S: sp.csc_matrix) -> NDArray[np.intp] | None:
     return T.data if symmetric else None
 
 
-def _stack_rows(top: sp.csc_matrix, bottom: sp.csc_matrix) -> sp.csc_matrix:
-    """``vstack([top, bottom])`` of canonical CSC matrices, by inserting every column of ``bottom`` after the
-    same column of ``top`` (no conversion of ``top``)."""
-    if bottom.nnz == 0:
-        return sp.csc_matrix((top.data, top.indices, top.indptr), shape=(top.shape[0] + bottom.shape[0],
-                                                                         top.shape[1]))
-    at = np.repeat(top.indptr[1:], np.diff(bottom.indptr))
-    data = np.insert(top.data.astype(np.result_type(top.data, bottom.data), copy=False), at, bottom.data)
-    indices = np.insert(top.indices, at, bottom.indices + top.shape[0])
-    return sp.csc_matrix((data, indices, top.indptr + bottom.indptr),
-                         shape=(top.shape[0] + bottom.shape[0], top.shape[1]))
-
-
 @dataclass
-class _Coo:
-    """Values of one sparse matrix in COO form, appended group by group."""
+class _Rows:
+    """Constraint rows appended group by group: their blocks and scattered entries (row numbers shifted to
+    where each map lands), right-hand sides and the row range of every named group."""
 
-    rows: list
-    cols: list
-    vals: list
+    blocks: list[Block] = field(default_factory=list)
+    entries: list[tuple[NDArray, NDArray, NDArray]] = field(default_factory=list)
+    right: list[NDArray] = field(default_factory=list)
+    groups: dict[str, slice] = field(default_factory=dict)
     n_rows: int = 0
 
-    @classmethod
-    def empty(cls) -> _Coo:
-        return cls([], [], [])
+    def add(self, name: str, rows: list[tuple[StackedAffine, NDArray]]) -> None:
+        """Append the rows ``map(z) = rhs`` of every ``(map, rhs)`` in ``rows`` as group ``name``."""
+        first = self.n_rows
+        for aff, rhs in rows:
+            self.blocks += aff.blocks(self.n_rows)
+            if aff.entries:
+                r, c, v = aff.entry_coo()
+                self.entries.append((r + self.n_rows, c, v))
+            self.right.append(np.ravel(rhs))
+            self.n_rows += aff.n_samples * aff.dim
+        self.groups[name] = slice(first, self.n_rows)
 
-    def add_affine(self, aff: StackedAffine) -> slice:
-        r, c, v = aff.coo()
-        self.rows.append(r + self.n_rows)
-        self.cols.append(c)
-        self.vals.append(v)
-        start = self.n_rows
-        self.n_rows += aff.n_samples * aff.dim
-        return slice(start, self.n_rows)
+    def entry_coo(self) -> tuple[NDArray, NDArray, NDArray] | None:
+        return tuple(np.concatenate(part) for part in zip(*self.entries)) if self.entries else None
 
-    def arrays(self) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray]:
-        if not self.rows:
-            return np.zeros(0, np.intp), np.zeros(0, np.intp), np.zeros(0)
-        return (np.concatenate(self.rows).astype(np.intp), np.concatenate(self.cols).astype(np.intp),
-                np.concatenate(self.vals))
+    def rhs(self) -> NDArray:
+        return np.concatenate(self.right) if self.right else np.zeros(0)
 
 
 def _identity_map(index: NDArray[np.intp]) -> StackedAffine:
@@ -218,7 +221,7 @@ class Transcription:
         self.layout = Layout.build(self.t.size, problem.n_states, problem.n_controls, problem.n_params,
                                    self.method.midpoint_controls, ordering)
         self.problem = problem
-        self._patterns: dict[str, _Pattern] = {}
+        self._patterns: dict[str, _Pattern | BlockPattern] = {}
         self._backends: dict[str, Backend] = {}
         #: the last equilibration per scaling option (reused by :func:`dtqp.solve` on re-solves)
         self.scaling_cache: dict[str, Any] = {}
@@ -302,13 +305,26 @@ class Transcription:
                 value = value + y[groups[f"{kind}[{i}]"]] @ residual
         return value
 
-    def _matrix(self, key: str, rows: NDArray, cols: NDArray, vals: NDArray, shape: tuple[int, int],
+    def _matrix(self, key: str, blocks: list[Block], shape: tuple[int, int], entries: tuple | None = None,
                 symmetric: bool = False) -> sp.csc_matrix:
-        """The CSC matrix of COO entries through the pattern cached under ``key`` (symmetric: see
-        :class:`_SymmetricPattern`)."""
-        kind = _SymmetricPattern if symmetric else _Pattern
+        """The CSC matrix of ``blocks`` (and scattered COO ``entries``) through the pattern cached under ``key``.
+
+        Blocks whose runs do not overlap are placed directly (:class:`~dtqp.blocks.BlockPattern`); anything
+        else goes through COO with duplicates summed (symmetric: see :class:`_SymmetricPattern`), and keeps
+        doing so on updates. Symmetric blocks must come with their mirror images (as
+        :func:`~dtqp.affine.quadratic_blocks` gives them): placed directly, their entries are then the exactly
+        symmetric matrix, without the entries that are zero on every sample (the zeros of a constant weight).
+        """
         pattern = self._patterns.get(key)
-        if pattern is None or not pattern.same_structure(rows, cols, shape):
+        if entries is None and not isinstance(pattern, _Pattern):
+            if not (pattern is not None and pattern.same_structure(blocks, shape)):
+                pattern = BlockPattern.build(blocks, shape, drop_zeros=symmetric)
+            if pattern is not None:
+                self._patterns[key] = pattern
+                return pattern.matrix(blocks)
+        rows, cols, vals = _coo(blocks, entries, shape)
+        kind = _SymmetricPattern if symmetric else _Pattern
+        if not (isinstance(pattern, kind) and pattern.same_structure(rows, cols, shape)):
             pattern = self._patterns[key] = kind(rows, cols, shape)
         return pattern.matrix(vals)
 
@@ -345,28 +361,23 @@ class Transcription:
         n = lay.n
         disc = Discretization(problem, t)
         # objective -------------------------------------------------------------------------------
-        hr, hc, hv, gi, gv = [], [], [], [], []
+        hessian, gi, gv = [], [], []
         c0 = 0.0
         w_nodes, w_mid = self.quadrature.weights(t)
         samples = [(t, w_nodes, self._node_maps())]
         if w_mid is not None:
             samples.append((disc.tm, w_mid, self._midpoint_maps(disc)))
-        for times, weights, maps in samples:
-            for term in problem.lagrange:
-                weight = weights[:, None, None] * term.matrix(times)
-                pieces = quadratic_coo(maps[term.left], maps[term.right], weight, term.left == term.right)
-                for acc, piece in zip((hr, hc, hv, gi, gv), pieces[:5]):
-                    acc.extend(piece)
-                c0 = c0 + pieces[5]
+        terms = [(maps, term, weights, times) for times, weights, maps in samples for term in problem.lagrange]
         bmaps = self._boundary_maps()
-        for term in problem.mayer:
-            weight = term.matrix(t[:1])
-            pieces = quadratic_coo(bmaps[term.left], bmaps[term.right], weight, term.left == term.right)
-            for acc, piece in zip((hr, hc, hv, gi, gv), pieces[:5]):
-                acc.extend(piece)
-            c0 = c0 + pieces[5]
-        index = np.int32 if n < np.iinfo(np.int32).max else np.intp  # scipy's own index type: no conversion
-        H = self._matrix("H", _flatten(hr, index), _flatten(hc, index), _flatten(hv), (n, n), symmetric=True)
+        terms += [(bmaps, term, np.ones(1), t[:1]) for term in problem.mayer]
+        for maps, term, weights, times in terms:
+            blocks, g_index, g_vals, constant = quadratic_blocks(maps[term.left], maps[term.right], weights,
+                                                                 term.matrix(times), term.left == term.right)
+            hessian += blocks
+            gi += g_index
+            gv += g_vals
+            c0 = c0 + constant
+        H = self._matrix("H", hessian, (n, n), symmetric=True)
         f = accumulate(_flatten(gi, np.intp), _flatten(gv), n)
         # bounds ------------------------------------------------------------------------------------
         lb, ub = np.full(n, -np.inf), np.full(n, np.inf)
@@ -383,36 +394,22 @@ class Transcription:
                       for i in np.flatnonzero(lb > ub)[:5]]
         fixed = np.flatnonzero((lb == ub) & np.isfinite(lb))
         # equality rows: defects, fixed variables, linear equalities --------------------------------
-        eq, eq_rhs, eq_groups = _Coo.empty(), [], {}
+        eq, ineq = _Rows(), _Rows()
         defects = self.method.affine(disc, lay)
-        defect_rows = defects.csc(n)  # assembled directly (the bulk of A_eq)
-        eq.n_rows = defect_rows.shape[0]  # the other equality rows follow the defects
-        eq_groups["defects"] = slice(0, eq.n_rows)
-        eq_rhs.append(-defects.offset_or_zero().ravel())
+        eq.add("defects", [(defects, -defects.offset_or_zero())])
         fixed_map = StackedAffine(1, fixed.size)
         fixed_map.add_block(None, fixed[:, None])
-        eq_groups["fixed"] = eq.add_affine(fixed_map)
-        eq_rhs.append(lb[fixed])
+        eq.add("fixed", [(fixed_map, lb[fixed])])
         lb[fixed], ub[fixed] = -np.inf, np.inf
-        ineq, ineq_rhs, ineq_groups = _Coo.empty(), [], {}
-        for kind, constraints, coo, rhs, groups in (("equality", problem.equality, eq, eq_rhs, eq_groups),
-                                                    ("inequality", problem.inequality, ineq, ineq_rhs,
-                                                     ineq_groups)):
+        for kind, constraints, rows in (("equality", problem.equality, eq), ("inequality", problem.inequality, ineq)):
             for i, con in enumerate(constraints):
-                first = coo.n_rows
-                for aff, b in self._constraint_maps(con, t, disc):
-                    coo.add_affine(aff)
-                    rhs.append((b - aff.offset_or_zero()).ravel())
-                groups[f"{kind}[{i}]"] = slice(first, coo.n_rows)
-        rows, cols, vals = eq.arrays()
-        others = self._matrix("Aeq", rows - defect_rows.shape[0], cols, vals, (eq.n_rows - defect_rows.shape[0], n))
-        Aeq = _stack_rows(defect_rows, others)
-        Aineq = self._matrix("Aineq", *ineq.arrays(), (ineq.n_rows, n))
-        beq = np.concatenate(eq_rhs) if eq_rhs else np.zeros(0)
-        bineq = np.concatenate(ineq_rhs) if ineq_rhs else np.zeros(0)
+                rows.add(f"{kind}[{i}]", [(aff, b - aff.offset_or_zero())
+                                          for aff, b in self._constraint_maps(con, t, disc)])
+        Aeq = self._matrix("Aeq", eq.blocks, (eq.n_rows, n), eq.entry_coo())
+        Aineq = self._matrix("Aineq", ineq.blocks, (ineq.n_rows, n), ineq.entry_coo())
         c0_value = complex(c0) if np.iscomplexobj(c0) else float(c0)
         structure = StageStructure(lay, self.method.name) if self.method.one_step else None
-        return QPData(H, f, c0_value, Aeq, beq, Aineq, bineq, lb, ub, eq_groups, ineq_groups, infeasible,
+        return QPData(H, f, c0_value, Aeq, eq.rhs(), Aineq, ineq.rhs(), lb, ub, eq.groups, ineq.groups, infeasible,
                       structure)
 
     def _constraint_maps(self, con: Any, t: NDArray[np.float64], disc: Discretization
@@ -446,7 +443,6 @@ class Transcription:
         return out
 
 
-
 def _weighted_form(weights: NDArray, left: NDArray, matrix: Any, times: NDArray, right: NDArray) -> Any:
     """``Σ_s w_s ℓ_sᵀ M(t_s) r_s``: for a constant ``M`` as ``Σ_ij M_ij S_ij`` with ``S = (w ℓ)ᵀ r`` (one matrix
     product), else one batched product per sample — not a four-operand einsum loop (50x slower at nt = 1000)."""
@@ -454,6 +450,7 @@ def _weighted_form(weights: NDArray, left: NDArray, matrix: Any, times: NDArray,
         return np.sum(matrix.value * ((weights[:, None] * left).T @ right))
     products = np.matmul(matrix(times), right[:, :, None])[:, :, 0]
     return weights @ np.einsum("si,si->s", left, products)
+
 
 def _resolve_quadrature(name: str | Quadrature | None, method: DefectMethod, mesh: str | ArrayLike) -> Quadrature:
     if name is None:

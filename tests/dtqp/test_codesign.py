@@ -170,10 +170,12 @@ def test_nested_codesign_of_a_multiphase_problem():
                                      phase(1, 2.5, theta[1], [])], [link])
         return problem, [{0: dA}, {1: dA}]
 
-    runs = {g: nested_codesign(build, [1.0, 1.0], [(0.2, 5.0)] * 2, gradient=g, transcription={"nt": 41})
-            for g in ("exact", "fd")}
+    # tight outer tolerances: the objective is flat in theta[1] (default ones stop both runs early, apart)
+    runs = {g: nested_codesign(build, [1.0, 1.0], [(0.2, 5.0)] * 2, gradient=g, transcription={"nt": 41},
+                               outer_options={"ftol": 1e-15, "gtol": 1e-10}) for g in ("exact", "fd")}
     exact = runs["exact"]
     assert exact.success and exact.inner.certificate.certified and len(exact.inner.phases) == 2
     assert exact.objective == pytest.approx(runs["fd"].objective, rel=1e-7)
-    np.testing.assert_allclose(exact.theta, runs["fd"].theta, rtol=1e-3)
+    np.testing.assert_allclose(exact.theta, runs["fd"].theta, rtol=1e-4)
+    assert exact.theta[1] == 5.0  # the stiffer second spring, at its bound
     assert exact.n_inner_solves < runs["fd"].n_inner_solves

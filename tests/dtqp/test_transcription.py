@@ -93,6 +93,23 @@ def test_vectorized_assembly_matches_pointwise_reference(rng, defects, quadratur
         np.testing.assert_allclose((qp.Aeq @ z - qp.beq)[rows], zeta, rtol=1e-11, atol=1e-11)
 
 
+@pytest.mark.parametrize("defects, quadrature", PAIRS)
+def test_constant_matrices_on_a_uniform_mesh_match_pointwise_reference(rng, defects, quadrature):
+    """Constant A, B, G on an equidistant mesh: the defect algebra keeps one matrix per term (sample axis of
+    length 1) and broadcasts it; the QP is still the point-by-point one."""
+    from dtqp.defects import Discretization
+    prob = _problem(rng, time_varying_A=False).replace(B=rng.normal(size=(NX, NU)))
+    tr = dtqp.transcribe(prob, nt=9, defects=defects, quadrature=quadrature)
+    disc = Discretization(prob, tr.t)
+    assert disc.step.shape == (1,) and all(v.shape[0] == 1 for v in tr.method.defects(disc).terms.values())
+    qp = tr.qp
+    for _ in range(3):
+        z = rng.normal(size=qp.n)
+        J, zeta = _reference(prob, tr, z)
+        assert qp.objective(z) == pytest.approx(J, rel=1e-12, abs=1e-12)
+        np.testing.assert_allclose((qp.Aeq @ z - qp.beq)[qp.eq_groups["defects"]], zeta, rtol=1e-11, atol=1e-11)
+
+
 def test_zero_order_hold_is_exact_for_piecewise_constant_inputs(rng):
     prob = _problem(rng, time_varying_A=False).replace(B=rng.normal(size=(NX, NU)), d=np.ones((NX, 1)))
     tr = dtqp.transcribe(prob, nt=6, defects="ZO")
@@ -136,12 +153,15 @@ def test_hessian_symmetric_and_pattern_reused_on_update(rng):
     assert abs(H - H.T).max() == 0
     prob2 = prob.replace(A=rng.normal(size=(NX, NX)))
     fresh = dtqp.transcribe(prob2, nt=20, defects="HS").qp
+    patterns = dict(tr._patterns)
     tr.update(prob2)
     tr.update(prob2)  # second update goes through the cached scatter map
     for name in ("H", "Aeq"):
         a, b = getattr(tr.qp, name), getattr(fresh, name)
         assert abs(a - b).max() <= 1e-13 * abs(b).max()
-    assert tr._patterns["Aeq"]._position is not None
+    assert all(tr._patterns[key] is pattern for key, pattern in patterns.items())
+    assert np.shares_memory(tr.qp.Aeq.indices, patterns["Aeq"].indices)  # blocks placed: the same pattern arrays
+    assert patterns["H"]._position is not None  # HS midpoint blocks overlap: COO, then the cached scatter map
 
 
 def test_symmetric_pattern_exact_with_any_pattern(rng):
