@@ -87,7 +87,12 @@ class StackedAffine:
                                *(v for *_, v in self.entries))
         out = self.offset_or_zero().astype(dtype, copy=True)
         for coef, index in zip(self.coefs, self.indices):
-            out += z[index] if coef is None else np.einsum("sij,sj->si", coef, z[index])
+            if coef is None:
+                out += z[index]
+            elif coef.strides[0] == 0:  # the same coefficient on every sample: one matrix product
+                out += z[index] @ coef[0].T
+            else:
+                out += np.matmul(coef, z[index][:, :, None])[:, :, 0]
         for s_, i, col, v in self.entries:
             np.add.at(out, (s_, i), v * z[col])
         return out

@@ -12,7 +12,7 @@ block, e.g. ``x=[1e-3, 1e-2]`` m) times an automatic Ruiz equilibration of the K
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -82,6 +82,9 @@ class ScaledQP:
     e_eq: NDArray
     e_ineq: NDArray
     sigma: float
+    #: per matrix (``"H"``, ``"Aeq"``, ``"Aineq"``): its pattern and the factor of every stored entry, so that
+    #: re-applying these factors to a QP of the same pattern is one product of the values
+    entry_scales: dict[str, tuple[NDArray, NDArray, NDArray]] = field(default_factory=dict, repr=False)
 
     def unscale(self, z: NDArray, y_eq: NDArray | None, y_ineq: NDArray | None, mu: NDArray | None
                 ) -> tuple[NDArray, NDArray | None, NDArray | None, NDArray | None]:
@@ -124,7 +127,13 @@ class _Entries:
     def __init__(self, M: sp.csc_matrix) -> None:
         self.M = M
         self.counts = np.diff(M.indptr)
-        self.abs = np.abs(M.data)
+        self._abs: NDArray | None = None
+
+    @property
+    def abs(self) -> NDArray:
+        if self._abs is None:
+            self._abs = np.abs(self.M.data)
+        return self._abs
 
     def col_max(self, r: NDArray, c: NDArray) -> NDArray:
         """Per-column max of ``|diag(r) M diag(c)|``."""
@@ -142,12 +151,24 @@ class _Entries:
         np.maximum.at(out, self.M.indices, vals)
         return r * out
 
-    def apply(self, r: NDArray, c: NDArray, factor: float = 1.0) -> sp.csc_matrix:
-        """``factor · diag(r) M diag(c)`` with the same sparsity pattern (so backends can reuse it)."""
-        scale = (r * factor)[self.M.indices]
-        scale *= np.repeat(c, self.counts)
-        data = np.multiply(self.M.data, scale, out=None if np.iscomplexobj(self.M.data) else scale)
-        return sp.csc_matrix((data, self.M.indices, self.M.indptr), shape=self.M.shape)
+    def apply(self, r: NDArray, c: NDArray, factor: float = 1.0,
+              cached: tuple[NDArray, NDArray, NDArray] | None = None
+              ) -> tuple[sp.csc_matrix, tuple[NDArray, NDArray, NDArray]]:
+        """``factor · diag(r) M diag(c)`` with the same sparsity pattern (so backends can reuse it), and
+        ``(indptr, indices, entry factors)``; ``cached`` such a triple of the same factors, used when its
+        pattern is this matrix's."""
+        M = self.M
+        if cached is not None and _same(cached[0], M.indptr) and _same(cached[1], M.indices):
+            scale = cached[2]
+        else:
+            scale = (r * factor)[M.indices]
+            scale *= np.repeat(c, self.counts)
+        scaled = sp.csc_matrix((M.data * scale, M.indices, M.indptr), shape=M.shape)
+        return scaled, (M.indptr, M.indices, scale)
+
+
+def _same(a: NDArray, b: NDArray) -> bool:
+    return a is b or np.array_equal(a, b)
 
 
 def scale_qp(qp: QPData, scale: NDArray, shift: NDArray, auto: bool = True, iterations: int = 10,
@@ -162,7 +183,7 @@ def scale_qp(qp: QPData, scale: NDArray, shift: NDArray, auto: bool = True, iter
     H, Aeq, Ain = (_Entries(sp.csc_matrix(M)) for M in (qp.H, qp.Aeq, qp.Aineq))
     gradient = qp.H @ shift + qp.f
     if reuse is not None:
-        return _apply(qp, gradient, H, Aeq, Ain, reuse.d, shift, reuse.e_eq, reuse.e_ineq, reuse.sigma)
+        return _apply(qp, gradient, H, Aeq, Ain, reuse.d, shift, reuse.e_eq, reuse.e_ineq, reuse.sigma, reuse)
     d = scale.copy()
     e_eq, e_in = np.ones(qp.Aeq.shape[0]), np.ones(qp.Aineq.shape[0])
     h_col = None  # column maxima of |D H D| at the current d (Ruiz's last sweep, if it converged)
@@ -187,15 +208,20 @@ def scale_qp(qp: QPData, scale: NDArray, shift: NDArray, auto: bool = True, iter
 
 
 def _apply(qp: QPData, gradient: NDArray, H: _Entries, Aeq: _Entries, Ain: _Entries, d: NDArray, shift: NDArray,
-           e_eq: NDArray, e_in: NDArray, sigma: float) -> ScaledQP:
-    """The scaled QP for the factors ``d, e_eq, e_in, sigma`` (``gradient = H s + f`` at the shift ``s``)."""
+           e_eq: NDArray, e_in: NDArray, sigma: float, reuse: ScaledQP | None = None) -> ScaledQP:
+    """The scaled QP for the factors ``d, e_eq, e_in, sigma`` (``gradient = H s + f`` at the shift ``s``;
+    ``reuse``: the scaling these factors come from, whose entry factors serve matrices of its patterns)."""
     shifted = bool(np.any(shift))
     fs = d * gradient
     c0 = qp.c0 + float(qp.f @ shift + 0.5 * shift @ (qp.H @ shift)) if shifted else qp.c0
+    cached = {} if reuse is None else reuse.entry_scales
+    matrices, scales = {}, {}
+    for name, entries, r, c, factor in (("H", H, d, d, sigma), ("Aeq", Aeq, e_eq, d, 1.0), ("Aineq", Ain, e_in, d, 1.0)):
+        matrices[name], scales[name] = entries.apply(r, c, factor, cached.get(name))
     scaled = QPData(
-        H=H.apply(d, d, sigma), f=sigma * fs, c0=sigma * c0,
-        Aeq=Aeq.apply(e_eq, d), beq=e_eq * (qp.beq - qp.Aeq @ shift if shifted else qp.beq),
-        Aineq=Ain.apply(e_in, d), bineq=e_in * (qp.bineq - qp.Aineq @ shift if shifted else qp.bineq),
+        H=matrices["H"], f=sigma * fs, c0=sigma * c0,
+        Aeq=matrices["Aeq"], beq=e_eq * (qp.beq - qp.Aeq @ shift if shifted else qp.beq),
+        Aineq=matrices["Aineq"], bineq=e_in * (qp.bineq - qp.Aineq @ shift if shifted else qp.bineq),
         lb=(qp.lb - shift) / d, ub=(qp.ub - shift) / d,
         eq_groups=qp.eq_groups, ineq_groups=qp.ineq_groups, infeasible=qp.infeasible)
-    return ScaledQP(scaled, d, shift, e_eq, e_in, sigma)
+    return ScaledQP(scaled, d, shift, e_eq, e_in, sigma, scales)

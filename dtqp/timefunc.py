@@ -172,14 +172,15 @@ def as_time_matrix(data: Any, name: str, shape: tuple[int, int] | None = None,
 
         tm = TimeMatrix(shape, None, evaluate, source=data)
     else:
-        arr = np.array(data, dtype=object)
+        numeric = isinstance(data, np.ndarray) and data.dtype.kind in "biuf"  # no entry-wise string check
+        arr = np.array(data, dtype=float if numeric else object)
         if arr.ndim == 0:
             arr = arr.reshape(1, 1)
         elif arr.ndim == 1:
             arr = arr.reshape(-1, 1) if vector else arr.reshape(1, -1)
         if arr.ndim != 2:
             raise ValidationError(f"{name} must be a 2-D matrix; got an array with {arr.ndim} dimensions")
-        if any(isinstance(v, str) for v in arr.flat):
+        if not numeric and any(isinstance(v, str) for v in arr.flat):
             tm = _from_entries(arr, name)
         else:
             try:
