@@ -11,18 +11,17 @@ inner optimal value: one extra QP per plant variable and iterate), and the simul
 outer iterations, inner solves, wall time, the objective reached, and each time's ratio to the exact-gradient
 run. Issue 4's targets: exact ≥ 5x faster than fd; exact well under a minute at nt = 1000.
 
-Measured on this 2-core machine, quiet (2026-12-13, after the transcription, equilibration, stage-map and
-gradient speed-ups), T = 1 s, periodic track, 80 m/s:
+Measured on this 2-core machine (2026-12-13, after the block assembly of the transcription; one run),
+T = 1 s, periodic track, 80 m/s:
 
-    nt = 101:  exact 0.51 s (8 outer it, 14 QPs) | fd 1.39 s (8 it, 56 QPs) 2.7x | NLP 4.2 s 8.2x
-    nt = 1000: exact 5.6 s (7 it, 13 QPs)        | fd 12.1 s (8 it, 56 QPs) 2.2x | NLP 60 s 10.7x
+    nt = 101:  exact 0.46 s (8 outer it, 14 QPs) | fd 1.14 s (8 it, 56 QPs) 2.5x | NLP 4.2 s 9.0x
+    nt = 1000: exact 2.19 s (7 it, 13 QPs)       | fd 8.15 s (7 it, 52 QPs) 3.7x | NLP 61 s 28x
 
 The 5x target is missed, and cannot be met with three plant variables: forward differences cost n + 1 = 4
-QPs per gradient, so with these iteration counts fd is at most 56 / 13 = 4.3x slower than a free exact
-gradient. Here one exact evaluation (update, QP, gradient) costs about 2x an fd QP: the complex-step
-gradient evaluates the Lagrangian once per plant variable (0.1-0.2 s for the three at nt = 1000, mostly the
-LinearCombination algebra of the defects on (N, 34, 34) complex blocks). The NLP reaches another corner of the plant box (k_sy
-at its lower bound, objective 1.87 vs 3.67e-3) — a local optimum.
+QPs per gradient, so with these iteration counts fd is at most 52 / 13 = 4.0x slower than a free exact
+gradient. The complex-step gradient evaluates the Lagrangian once per plant variable; with constant defect
+coefficients kept as one matrix (uniform mesh) that is cheaper than a QP. The NLP reaches another corner of the
+plant box (k_sy at its lower bound, objective 1.87 vs 3.59e-3 at nt = 1000) — a local optimum.
 """
 from __future__ import annotations
 

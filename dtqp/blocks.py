@@ -10,7 +10,7 @@ window view of the output. Overlapping runs (duplicate entries, interleaved rows
 :meth:`BlockPattern.build` returns ``None`` and the caller goes through COO.
 
 :class:`BlockPattern` keeps the placement, so a re-assembly with new values of the same blocks is only the
-scatter, and the matrices share their ``indptr`` / ``indices`` objects (no new sparsity pattern).
+scatter, and the matrices share the memory of its ``indptr`` / ``indices`` (no new sparsity pattern).
 """
 from __future__ import annotations
 
