@@ -197,7 +197,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if "loops" in data:
             summary["loops"] = [(lp["voltage"], round(lp["force_max"], 1), round(lp["force_min"], 1))
                                 for lp in data["loops"]]
-        print(f"rail-codesign {args.command}: wrote {args.out} {json.dumps(summary)}")
+        print(f"rail-codesign {args.command}: wrote {args.out}" + (f" {json.dumps(summary)}" if summary else ""))
     return 0
 
 
