@@ -122,9 +122,10 @@ def quadratic_blocks(left: StackedAffine, right: StackedAffine, weights: NDArray
     hessian, gi, gv = [], [], []
     m = per_sample(matrix)
     core = m + np.swapaxes(m, 1, 2) if symmetric else m
+    # (C_l z)ᵀ W o_r: gradient C_lᵀ W o_r
+    wo = None if right.offset is None else weights[:, None] * np.einsum("sij,sj->si", m, right.offset)
     for a, (cl, il) in enumerate(zip(left.coefs, left.indices)):
-        if right.offset is not None:  # (C_l z)ᵀ W o_r: gradient C_lᵀ W o_r
-            wo = weights[:, None] * np.einsum("sij,sj->si", m, right.offset)
+        if wo is not None:
             gi.append(il.ravel())
             gv.append((wo if cl is None else np.einsum("sik,si->sk", cl, wo)).ravel())
         left_core = core if cl is None else np.matmul(np.swapaxes(per_sample(cl), 1, 2), core)
@@ -147,7 +148,7 @@ def quadratic_blocks(left: StackedAffine, right: StackedAffine, weights: NDArray
             gv.append((ow if cr is None else np.einsum("sj,sjm->sm", ow, cr)).ravel())
     constant = 0.0
     if left.offset is not None and right.offset is not None:
-        constant = weights @ np.einsum("si,sij,sj->s", left.offset, np.broadcast_to(m, matrix.shape), right.offset)
+        constant = weights @ np.einsum("si,sij,sj->s", left.offset, m, right.offset)
     return hessian, gi, gv, constant
 
 
