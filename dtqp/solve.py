@@ -5,8 +5,8 @@ the Riccati stage sweep (``riccati``) for transcribed problems with a nonzero He
 solution when the problem is equality-constrained or its inequalities are inactive, solves problems with
 active bounds by an interior point method whose Newton steps are the same sweep, and otherwise (inequality
 rows, couplings across stages) hands the QP, stated in the result's message, to the generic choice: the
-direct sparse KKT solve for equality-constrained problems, Clarabel when there are inequalities or bounds and
-for linear programs. When the default backend does not reach an optimum, or its optimum does not certify, the
+direct sparse KKT solve for equality-constrained problems, Clarabel when there are inequalities or bounds.
+Linear programs go to HiGHS (``linprog``: simplex, exact vertices). When the default backend does not reach an optimum, or its optimum does not certify, the
 solve is repeated once with Clarabel and the result's message says so (a named ``solver`` is never replaced).
 Every solve is checked for convexity first (a problem whose Hessian is not PSD on the feasible subspace raises
 :class:`~dtqp.errors.NonConvexError`) and certified afterwards (residuals measured on the equilibrated QP,
@@ -49,8 +49,7 @@ FALLBACK_SOLVER = "clarabel"
 def default_solver(transcription: Transcription) -> str:
     """The backend :func:`solve` uses when none is named (see the module docstring): ``riccati`` for a
     transcription with stage structure and a nonzero Hessian, else :func:`~dtqp.backends.riccati_.generic_backend`
-    (``kkt`` or Clarabel; Clarabel also for linear programs, where PIQP's proximal method stalled on the
-    degenerate LP bryson-ho-116 at nt = 1000)."""
+    (HiGHS through ``linprog`` for linear programs, ``kkt`` without inequalities, else Clarabel)."""
     qp = transcription.qp
     if qp.structure is not None and qp.H.nnz and np.any(qp.H.data):
         return "riccati"  # the stage sweep; it falls back (stated in the result) to the generic choice

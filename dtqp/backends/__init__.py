@@ -1,7 +1,7 @@
 """QP solver backends and their registry.
 
 One module per backend, each named with a trailing underscore so it never shadows the solver's own package
-(``clarabel_``, ``piqp_``, ``osqp_``, ``kkt_``, ``riccati_``, ``cvxpy_``, ``qpsolvers_``). Every backend subclasses
+(``clarabel_``, ``piqp_``, ``osqp_``, ``kkt_``, ``linprog_``, ``riccati_``, ``cvxpy_``, ``qpsolvers_``). Every backend subclasses
 :class:`~dtqp.backends.base.Backend` and registers itself with :func:`register_backend`.
 
 Names are case-insensitive. :func:`get_backend` returns a *new* backend instance; backends that reuse
@@ -113,4 +113,4 @@ def get_backend(name: str | Backend) -> Backend:
 
 
 # Registration happens on import of each backend module (solver packages are imported lazily inside solve).
-from . import clarabel_, cvxpy_, kkt_, osqp_, piqp_, qpsolvers_, riccati_  # noqa: E402,F401
+from . import clarabel_, cvxpy_, kkt_, linprog_, osqp_, piqp_, qpsolvers_, riccati_  # noqa: E402,F401

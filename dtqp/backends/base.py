@@ -103,6 +103,8 @@ class Backend:
     extra: ClassVar[str] = ""
     supports_inequalities: ClassVar[bool] = True
     supports_warm_start: ClassVar[bool] = False
+    #: ``False`` for backends of linear programs only (``H = 0``)
+    supports_quadratic: ClassVar[bool] = True
 
     @classmethod
     def available(cls) -> bool:

@@ -72,9 +72,9 @@ and 0.27-0.30 s at nt = 301 end to end, against 0.36-1.3 s and 2.6-11 s for Clar
 the interior point method agrees with PIQP to 1e-11). Otherwise — inequality rows, an interior point method
 that does not converge, and QPs the sweep cannot take (no ``qp.structure``, path equality constraints,
 Hessian couplings across intervals such as a Mayer term ``x0ᵀ M xf``, an LP) — the QP is solved by a generic
-backend (:func:`generic_backend`: ``kkt`` without inequalities, else Clarabel). The result's message names
-the reason and both times; ``info["riccati"]`` holds the measurements (``info["riccati"]["ipm"]`` the
-interior point iterations, residuals and time).
+backend (:func:`generic_backend`: ``linprog`` for linear programs, ``kkt`` without inequalities, else
+Clarabel). The result's message names the reason and both times; ``info["riccati"]`` holds the
+measurements (``info["riccati"]["ipm"]`` the interior point iterations, residuals and time).
 
 Native options: ``fallback`` (a backend name, or ``None`` to raise :class:`~dtqp.errors.ValidationError`
 instead of falling back), ``check`` (``True``: measure the KKT residual of the sweep on the unscaled QP
@@ -271,13 +271,18 @@ def _single_thread_blas() -> contextlib.AbstractContextManager:
 
 
 def generic_backend(qp: QPData) -> str:
-    """The generic backend for a QP: ``kkt`` without inequalities, else Clarabel.
+    """The generic backend for a QP: ``linprog`` (HiGHS) for a linear program, ``kkt`` without inequalities,
+    else Clarabel.
 
-    Not PIQP, although it was 1.5x faster than Clarabel on the bounded 34-state benchmark: on the bounded
-    17-DOF rail QPs (nt 41-301, force bounds 5-20 N) it reported "primal infeasible" for 5 of 6 (``u = 0`` is
-    feasible; iterative refinement did not help) and ran 126 s to its iteration limit on another (nt 101,
-    200 N), where Clarabel certified every one.
+    Not Clarabel for linear programs: on the degenerate LP bryson-ho-116 with PS-MI it failed or returned
+    certified points 2e-5 below the optimum (:mod:`dtqp.backends.linprog_`). Not PIQP, although it was 1.5x
+    faster than Clarabel on the bounded 34-state benchmark: on the bounded 17-DOF rail QPs (nt 41-301, force
+    bounds 5-20 N) it reported "primal infeasible" for 5 of 6 (``u = 0`` is feasible; iterative refinement did
+    not help) and ran 126 s to its iteration limit on another (nt 101, 200 N), where Clarabel certified every
+    one.
     """
+    if not (qp.H.nnz and np.any(qp.H.data)):
+        return "linprog"
     return "kkt" if not qp.has_inequalities else "clarabel"
 
 

@@ -1,12 +1,14 @@
 """Tests of the QP backends: agreement, multiplier conventions, statuses, registry, structure reuse."""
 from __future__ import annotations
 
+import json
 import warnings
 
 import numpy as np
 import pytest
 import scipy.sparse as sp
 
+import dtqp
 from dtqp.backends import (SolverOptions, Status, WarmStart, available_backends, backend_names, get_backend,
                            install_hint)
 from dtqp.backends import _REGISTRY
@@ -17,6 +19,7 @@ from dtqp.backends.piqp_ import PIQPBackend
 from dtqp.backends.qpsolvers_ import derive_status
 from dtqp.errors import NonConvexError, SolverNotInstalledError, UnknownNameError, ValidationError
 from dtqp.qp import QPData
+from tests.conftest import PEER_CASES
 
 ALL = backend_names()
 INSTALLED = set(available_backends())
@@ -28,8 +31,9 @@ MAX_ITER_STATUS = {name: {Status.SOLVER_ERROR} for name in NO_INFEASIBILITY_DETE
 
 
 def backend_params() -> list:
+    """Every QP backend (the linear-program backend has its own tests below)."""
     return [pytest.param(name, marks=pytest.mark.skipif(name not in INSTALLED, reason=f"{name} not installed"))
-            for name in ALL]
+            for name in ALL if _REGISTRY[name].supports_quadratic]
 
 
 def make(name: str):
@@ -364,3 +368,57 @@ def test_warm_start_accepted(name, rng):
     np.testing.assert_allclose(second.z, first.z, atol=1e-5)
     if name == "osqp":
         assert second.iterations <= first.iterations
+
+
+# ------------------------------------------------------------------------------ linear programs: linprog
+def random_lp(rng: np.random.Generator, n: int = 30, m_eq: int = 6, m_in: int = 12) -> QPData:
+    """A bounded, feasible LP (H = 0) with equality rows, inequality rows and box bounds, several active."""
+    qp = random_qp(rng, n, m_eq, m_in)
+    return QPData(H=sp.csc_matrix((n, n)), f=qp.f, c0=0.5, Aeq=qp.Aeq, beq=qp.beq, Aineq=qp.Aineq,
+                  bineq=qp.bineq, lb=np.full(n, -2.0), ub=np.full(n, 3.0))
+
+
+def test_linprog_agrees_with_clarabel_and_its_multipliers_are_kkt(rng):
+    lp = random_lp(rng)
+    r = solve(get_backend("linprog"), lp)
+    ref = solve(get_backend("clarabel"), lp, SolverOptions(tol=1e-10))
+    assert r.status is Status.OPTIMAL and ref.status is Status.OPTIMAL
+    assert lp.objective(r.z) == pytest.approx(lp.objective(ref.z), rel=1e-8, abs=1e-8)
+    check_kkt(lp, r, tol=1e-9)  # y = -eqlin, λ = -ineqlin, μ = -(upper + lower) marginals
+    assert np.sum((r.z == lp.lb) | (r.z == lp.ub)) >= 2  # a vertex: bounds active exactly
+
+
+def test_linprog_statuses_and_errors(rng):
+    backend = get_backend("linprog")
+    n = 6
+    Ain, bin_ = empty(n)
+    infeasible = QPData(H=sp.csc_matrix((n, n)), f=np.ones(n), c0=0.0, Aeq=infeasible_qp(n).Aeq,
+                        beq=np.array([10.0]), Aineq=Ain, bineq=bin_, lb=np.zeros(n), ub=np.ones(n))
+    assert solve(backend, infeasible).status is Status.INFEASIBLE
+    unbounded = QPData(H=sp.csc_matrix((n, n)), f=-np.ones(n), c0=0.0, Aeq=Ain, beq=bin_, Aineq=Ain, bineq=bin_,
+                       lb=np.zeros(n), ub=np.full(n, np.inf))
+    assert solve(backend, unbounded).status is Status.UNBOUNDED
+    assert solve(backend, random_lp(rng), SolverOptions(max_iter=1)).status is Status.MAX_ITERATIONS
+    with pytest.raises(ValidationError, match=r"linprog solves linear programs only \(H = 0\); got a Hessian"):
+        backend.solve(random_qp(rng), SolverOptions())
+    with pytest.raises(ValidationError, match="options.native must hold linprog settings only; got unknown"):
+        backend.solve(random_lp(rng), SolverOptions(native={"no_such_option": 1}))
+
+
+def test_linear_programs_default_to_linprog():
+    """The LP peer case: TR/CTR at nt = 100 to the discrete optimum of the shared cross-check, and PS-MI at
+    nt = 61 (where Clarabel stopped with NumericalError) certified at the LP optimum."""
+    case = PEER_CASES / "bryson-ho-116.json"
+    if not case.exists():
+        pytest.skip(f"{case} not found")
+    problem = dtqp.load_problem(case)
+    discrete = json.loads(case.read_text())["reference"]["crosscheck"]["dt_verifier_trapezoid_TR_CTR_ED"]["nt=100"]
+    sol = dtqp.solve(problem, nt=100)
+    assert sol.backend == "linprog" and sol.certificate.certified
+    assert sol.objective == pytest.approx(discrete["F"], rel=1e-9)
+    ps = dtqp.solve(problem, nt=61, defects="PS-MI")
+    assert ps.backend == "linprog" and ps.certificate.certified
+    assert ps.certificate.primal_residual < 1e-9 and ps.certificate.dual_residual < 1e-9
+    if "piqp" in INSTALLED:
+        assert ps.objective == pytest.approx(dtqp.solve(problem, nt=61, defects="PS-MI", solver="piqp").objective,
+                                             rel=1e-8)
