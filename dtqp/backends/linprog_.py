@@ -45,8 +45,6 @@ class LinprogBackend(Backend):
 
     name: ClassVar[str] = "linprog"
     package: ClassVar[str] = "scipy"
-    extra: ClassVar[str] = ""
-    supports_inequalities: ClassVar[bool] = True
     supports_quadratic: ClassVar[bool] = False
 
     def solve(self, qp: QPData, options: SolverOptions | None = None,
