@@ -6,7 +6,8 @@ so the answer is a vertex with exact complementarity. The default for linear pro
 methods meet degenerate transcribed LPs badly — on the bang-bang LP bryson-ho-116 with PS-MI at nt = 61,
 121 and 241, Clarabel stopped with ``NumericalError`` at its first iteration, and with a larger static
 regularization returned points whose objective was 2e-5 below the LP optimum while every KKT residual was
-below 2e-7 (the optimum's multipliers are 10–25 times larger than those of the nearby point).
+below 2e-7 (the ℓ1 norm of the optimum's multipliers is 14–26 times that of the nearby point's, at nt = 241
+and 481).
 
 Multipliers: scipy's ``marginals`` are the sensitivities ``∂f*/∂b`` of the optimal value, so in the
 :mod:`dtqp.qp` convention (``f + A_eqᵀ y + A_inᵀ λ + μ = 0``) ``y = −eqlin``, ``λ = −ineqlin`` and
@@ -68,8 +69,7 @@ class LinprogBackend(Backend):
         if options.time_limit is not None:
             settings["time_limit"] = float(options.time_limit)
         m_eq, m_in = qp.Aeq.shape[0], qp.Aineq.shape[0]
-        bounds = np.column_stack([np.where(np.isfinite(qp.lb), qp.lb, -np.inf),
-                                  np.where(np.isfinite(qp.ub), qp.ub, np.inf)])
+        bounds = np.column_stack([qp.lb, qp.ub])
         start = time.perf_counter()
         res = linprog(np.asarray(qp.f, dtype=float), A_ub=qp.Aineq if m_in else None,
                       b_ub=qp.bineq if m_in else None, A_eq=qp.Aeq if m_eq else None,
