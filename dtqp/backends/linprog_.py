@@ -4,7 +4,7 @@ r"""Linear programs (``H = 0``) by HiGHS through ``scipy.optimize.linprog`` — 
 interior point with crossover, HiGHS's choice; ``native["method"]`` picks ``"highs-ds"`` or ``"highs-ipm"``),
 so the answer is a vertex with exact complementarity. The default for linear programs: interior point
 methods meet degenerate transcribed LPs badly — on the bang-bang LP bryson-ho-116 with PS-MI at nt = 61,
-121 and 241, Clarabel stopped with ``NumericalError`` at its first iteration, and with a larger static
+121 and 241, Clarabel stopped with ``NumericalError`` (after 1, 1 and 8 iterations), and with a larger static
 regularization returned points whose objective was 2e-5 below the LP optimum while every KKT residual was
 below 2e-7 (the ℓ1 norm of the optimum's multipliers is 14–26 times that of the nearby point's, at nt = 241
 and 481).
