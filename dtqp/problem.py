@@ -467,14 +467,33 @@ def _bound_number(entry: Any, argument: str) -> float:
     return value
 
 
+def _symmetric_weight(W: TimeMatrix) -> TimeMatrix:
+    """A time-varying weight ``W(t)`` whose values are checked to be symmetric wherever they are evaluated."""
+    def evaluate(t: NDArray[np.float64]) -> NDArray:
+        values = W(t)
+        asym = ~np.isclose(values, np.swapaxes(values, 1, 2), rtol=1e-12, atol=0)
+        if asym.any():
+            k = int(np.argwhere(asym)[0][0])
+            raise ValidationError(f"W must be symmetric at every time it is evaluated; got an asymmetric matrix at "
+                                  f"t={t[k]:.10g}")
+        return values
+    return TimeMatrix(W.shape, None, evaluate)
+
+
 def _output_factors(C: Any, D: Any, e: Any, W: Any, n_states: int, n_controls: int
-                    ) -> tuple[TimeMatrix, TimeMatrix | None, TimeMatrix | None, NDArray]:
+                    ) -> tuple[TimeMatrix, TimeMatrix | None, TimeMatrix | None, NDArray | TimeMatrix]:
     C_tm = as_time_matrix(C, "C", None)
     ny = C_tm.shape[0]
     if C_tm.shape != (ny, n_states):
         raise ValidationError(f"C must have shape (ny, {n_states}); got {C_tm.shape}")
     D_tm = None if D is None or n_controls == 0 else as_time_matrix(D, "D", (ny, n_controls))
     e_tm = None if e is None else as_time_matrix(e, "e", (ny, 1), vector=True)
+    if W is not None and (callable(W) or isinstance(W, TimeMatrix)
+                          or any(isinstance(v, str) for v in np.asarray(W, dtype=object).flat)):
+        W_tm = as_time_matrix(W, "W", (ny, ny))
+        if not W_tm.is_constant:
+            return C_tm, D_tm, e_tm, _symmetric_weight(W_tm)
+        W = W_tm.value
     W_val = np.eye(ny) if W is None else np.asarray(W, dtype=float)
     if W_val.shape != (ny, ny):
         raise ValidationError(f"W must have shape ({ny}, {ny}); got {W_val.shape}")
@@ -483,9 +502,15 @@ def _output_factors(C: Any, D: Any, e: Any, W: Any, n_states: int, n_controls: i
     return C_tm, D_tm, e_tm, W_val
 
 
-def _product(a: TimeMatrix, b: TimeMatrix, W: NDArray, scale: float) -> TimeMatrix:
-    """``scale · aᵀ W b`` as a time matrix (constant when both factors are)."""
+def _product(a: TimeMatrix, b: TimeMatrix, W: NDArray | TimeMatrix, scale: float) -> TimeMatrix:
+    """``scale · aᵀ W b`` as a time matrix (constant when all three factors are)."""
     shape = (a.shape[1], b.shape[1])
+    if isinstance(W, TimeMatrix):
+        def evaluate(t: NDArray[np.float64]) -> NDArray:
+            left = np.swapaxes(a(t), 1, 2) if not a.is_constant else a.value.T
+            right = b(t) if not b.is_constant else b.value
+            return scale * (left @ (W(t) @ right))
+        return TimeMatrix(shape, None, evaluate)
     if a.is_constant and b.is_constant:
         return as_time_matrix(scale * a.value.T @ W @ b.value, "term", shape)
     # batched matrix products with the constant factor folded in once (a three-operand einsum loops in C
@@ -520,13 +545,24 @@ def output_objective(C: Any, D: Any = None, e: Any = None, W: Any = None, *, n_s
     C : ``(ny, nx)`` output map of the states (constant or time function).
     D : ``(ny, nu)`` feed-through of the controls; zero when omitted.
     e : ``(ny, 1)`` known output offset, e.g. the disturbance part of an acceleration; zero when omitted.
-    W : ``(ny, ny)`` symmetric weight (constant); identity when omitted.
+    W : ``(ny, ny)`` symmetric weight: a constant, or a time function (callable ``W(t)`` returning
+        ``(n, ny, ny)``, expression entries, a time matrix), e.g. a window ``w(t) W_0`` that leaves a start-up
+        interval out of the objective; identity when omitted. A time-varying ``W`` is checked to be symmetric
+        wherever it is evaluated.
     n_states, n_controls : problem dimensions.
 
     Returns
     -------
     Terms ``x·CᵀWC·x``, ``u·DᵀWD·u``, ``2 x·CᵀWD·u``, ``2 eᵀWC·x``, ``eᵀWe`` and ``2 eᵀWD·u`` in this
     order (those without ``D`` or ``e`` omitted), ready for ``LQProblem(lagrange=...)``.
+
+    Notes
+    -----
+    The quadrature integrates the product ``W(t) L(t)`` at its points, so a weight with a jump is integrated
+    exactly only when the jump sits on a mesh node and ``W`` takes the mean of its one-sided values there: a
+    window ``w = 0`` before ``t_a``, ``1/2`` at ``t_a`` and ``1`` after gives, with the composite trapezoid
+    (or Simpson) rule on a mesh with a node at ``t_a``, exactly that rule over ``[t_a, t_f]``. A jump inside
+    an interval costs a quadrature error of the order ``h max |L|`` (first order in the step).
     """
     C_tm, D_tm, e_tm, W_val = _output_factors(C, D, e, W, n_states, n_controls)
     factors = {"C": C_tm, "D": D_tm, "e": e_tm}
