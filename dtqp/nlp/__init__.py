@@ -16,6 +16,8 @@ from __future__ import annotations
 from .problem import NLProblem
 from .solve import progress_printer, solve_nlp
 from .sparsity import fd_jacobian, group_columns
+from .structure import StageSparsity, detect_sparsity
 from .transcription import NLPTranscription
 
-__all__ = ["NLPTranscription", "NLProblem", "fd_jacobian", "group_columns", "progress_printer", "solve_nlp"]
+__all__ = ["NLPTranscription", "NLProblem", "StageSparsity", "detect_sparsity", "fd_jacobian", "group_columns",
+           "progress_printer", "solve_nlp"]

@@ -3,7 +3,8 @@ r"""The exact sparse Hessian of the NLP Lagrangian, on a fixed pattern, with val
 For multipliers ``ν`` of the defects and an objective factor ``σ`` the Lagrangian of the transcription is
 ``σ (½ zᵀ H z + gᵀ z + Σ_s q_s(z)) + νᵀ ζ(z)``. Its second-order part is a sum of **stage terms** — the
 Hessians of ``λᵀ f(t, x, u, p)`` and ``w L(t, x, u, p)`` at one node or midpoint — so the Hessian is assembled
-from per-stage blocks over ``(x, u, p)`` (``m = n_x + n_u + n_p``), vectorized over the mesh:
+from per-stage blocks over ``(x, u, p)`` (``m = n_x + n_u + n_p``; only the entries of the problem's
+:class:`~dtqp.nlp.structure.StageSparsity` when it has one), vectorized over the mesh:
 
 * **TR**: ``ζ_k = x_{k+1} − x_k − h_k/2 (F_k + F_{k+1})`` gives node weights
   ``λ_i = −(h_{i−1} ν_{i−1} + h_i ν_i)/2``; the node samples ``w_i L_i`` add ``σ w_i ∇²L_i``. Node blocks only.
@@ -27,6 +28,20 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
+
+from .structure import bool_product
+
+
+def _selection(mask: NDArray[np.bool_]) -> tuple[bool, NDArray, NDArray]:
+    """``(dense, rows, cols)`` of the entries of a block pattern (row-major)."""
+    ii, jj = np.nonzero(mask)
+    return bool(np.all(mask)), ii, jj
+
+
+def _entries(blocks: NDArray, selection: tuple[bool, NDArray, NDArray]) -> NDArray:
+    """The selected entries of every block of ``blocks (n, a, b)``, block-major."""
+    dense, ii, jj = selection
+    return blocks.ravel() if dense else blocks[:, ii, jj].ravel()
 
 
 class LagrangianHessian:
@@ -52,9 +67,13 @@ class LagrangianHessian:
         H = sp.coo_matrix(tr.H)
         self._H_data = H.data
         nidx, iidx = self.node_index, self.interval_index
-        rows = np.concatenate([H.row, np.repeat(nidx, self.m, axis=1).ravel(),
-                               np.repeat(iidx, iidx.shape[1], axis=1).ravel()])
-        cols = np.concatenate([H.col, np.tile(nidx, (1, self.m)).ravel(), np.tile(iidx, (1, iidx.shape[1])).ravel()])
+        node_mask = np.ones((self.m, self.m), dtype=bool) if tr.sparsity is None else tr.sparsity.hessian_or_dense()
+        self._node_select = _selection(node_mask)
+        self._interval_select = _selection(self._interval_mask(node_mask)) if self.midpoints \
+            else _selection(np.ones((0, 0), dtype=bool))
+        (ni, nj), (ii, ij) = self._node_select[1:], self._interval_select[1:]
+        rows = np.concatenate([H.row, nidx[:, ni].ravel(), iidx[:, ii].ravel()])
+        cols = np.concatenate([H.col, nidx[:, nj].ravel(), iidx[:, ij].ravel()])
         n = tr.n
         keys_all = rows.astype(np.int64) * n + cols
         unique, self._inverse = np.unique(keys_all, return_inverse=True)
@@ -114,8 +133,30 @@ class LagrangianHessian:
             interval = np.matmul(np.swapaxes(Jm, 1, 2), np.matmul(Hm, Jm))
         node = tr.stage_hessian(tr.t, c["X"], c["U"], c["P"], lam if lam_used else None, w_node) \
             if lam_used or w_node is not None else np.zeros((nt, self.m, self.m))
-        data = np.concatenate([sigma * self._H_data, node.ravel(), interval.ravel()])
+        data = np.concatenate([sigma * self._H_data, _entries(node, self._node_select),
+                               _entries(interval, self._interval_select)])
         return np.bincount(self._inverse, data, self.nnz)[self._mirror]
+
+    def _interval_mask(self, stage_mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
+        """Pattern ``J_mᵀ ⊙ H_m ⊙ J_m`` of the interval blocks, ``H_m`` the stage pattern with the LQ midpoint
+        terms (:mod:`dtqp.nlp.structure`)."""
+        tr = self.tr
+        prob = tr.problem
+        nx, nu, n_p = prob.n_states, prob.n_controls, prob.n_params
+        if tr.sparsity is None:
+            return np.ones((self.interval_index.shape[1],) * 2, dtype=bool)
+        J = tr.sparsity.jacobian
+        Jx, Ju, Jp = J[:, :nx], J[:, nx:nx + nu], J[:, nx + nu:]
+        x_block = np.eye(nx, dtype=bool) | Jx
+        eye_u, zu, zx = np.eye(nu, dtype=bool), np.zeros((nu, nu), dtype=bool), np.zeros((nu, nx), dtype=bool)
+        x_row = [x_block, x_block, Ju, Ju] + ([np.zeros((nx, nu), dtype=bool)] if tr.hs else []) + [Jp]
+        u_row = ([zx, zx, zu, zu, eye_u] if tr.hs else [zx, zx, eye_u, eye_u]) + [np.zeros((nu, n_p), dtype=bool)]
+        p_row = [np.zeros((n_p, nx), dtype=bool)] * 2 + [np.zeros((n_p, nu), dtype=bool)] * (3 if tr.hs else 2) \
+            + [np.eye(n_p, dtype=bool)]
+        Jm = np.concatenate([np.concatenate(x_row, axis=1), np.concatenate(u_row, axis=1),
+                             np.concatenate(p_row, axis=1)], axis=0)
+        Hm = stage_mask | np.any(self._lq_midpoint_hessian() != 0, axis=0)
+        return bool_product(bool_product(Jm.T, Hm), Jm)
 
     def _midpoint_map(self, c: dict) -> NDArray:
         """``J_m (ns, m, nw)``: ``∂(x_m, u_e, p)`` with respect to the interval variables."""

@@ -28,6 +28,7 @@ from numpy.typing import NDArray
 
 from ..errors import ValidationError
 from ..problem import LQProblem
+from .structure import StageSparsity
 
 #: ``f(t, X, U, P) -> (n, n_states)``.
 Dynamics = Callable[[NDArray, NDArray, NDArray, NDArray], NDArray]
@@ -54,6 +55,9 @@ class NLProblem:
         or a real result — central differences of ``jac`` are used).
     L_hess : optional second derivatives of ``L``: ``L_hess(t, X, U, P) -> (Lxx, Lxu, Luu, Lxp, Lup, Lpp)`` in the
         shapes of ``hess`` (without it: the complex step of ``L_grad``).
+    sparsity : optional :class:`~dtqp.nlp.structure.StageSparsity`, the structural nonzeros of ``∂f/∂(x, u, p)``
+        and of the stage Hessians (e.g. from :func:`~dtqp.nlp.structure.detect_sparsity`); the transcription
+        then stores only those entries. Without it every stage block is dense.
     lagrange, mayer, bounds, equality, inequality : LQ parts, in the forms of
         :class:`~dtqp.problem.LQProblem` (validated by it).
     name, metadata : labels.
@@ -72,6 +76,7 @@ class NLProblem:
     L_grad: Callable[..., Any] | None = None
     hess: Callable[..., Any] | None = None
     L_hess: Callable[..., Any] | None = None
+    sparsity: StageSparsity | None = None
     lagrange: Sequence[Any] = ()
     mayer: Sequence[Any] = ()
     bounds: Sequence[Any] = ()
@@ -96,6 +101,11 @@ class NLProblem:
             raise ValidationError("hess must come with jac (the first derivatives of f); got hess without jac")
         if not isinstance(self.n_states, (int, np.integer)) or self.n_states < 1:
             raise ValidationError(f"n_states must be a positive integer; got {self.n_states!r}")
+        if self.sparsity is not None:
+            if not isinstance(self.sparsity, StageSparsity):
+                raise ValidationError(f"sparsity must be a dtqp.nlp.StageSparsity or None; got "
+                                      f"{type(self.sparsity).__name__}")
+            self.sparsity.check(int(self.n_states), int(self.n_controls), int(self.n_params))
         lq = LQProblem(t0=self.t0, tf=self.tf, n_states=self.n_states, n_controls=self.n_controls,
                        n_params=self.n_params, lagrange=self.lagrange, mayer=self.mayer, bounds=self.bounds,
                        equality=self.equality, inequality=self.inequality, name=self.name,
@@ -143,7 +153,7 @@ class NLProblem:
         """A copy with some fields replaced (validated again)."""
         fields = {name: getattr(self, name) for name in (
             "t0", "tf", "f", "n_states", "n_controls", "n_params", "jac", "L", "L_grad", "hess", "L_hess",
-            "lagrange", "mayer",
+            "sparsity", "lagrange", "mayer",
             "bounds", "equality", "inequality", "name", "metadata")}
         fields.update(changes)
         return NLProblem(**fields)

@@ -40,7 +40,6 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
-from ..affine import StackedAffine
 from ..defects import defect_method
 from ..errors import ValidationError
 from ..quadrature import DEFAULT_PAIRING, Quadrature
@@ -49,6 +48,7 @@ from ..transcription import Transcription
 from .problem import NLProblem
 from .hessian import LagrangianHessian
 from .sparsity import CENTRAL_STEP, fd_jacobian, group_columns
+from .structure import STAGE_BLOCKS, defect_masks, stage_blocks
 
 #: Defect methods the NLP path implements.
 NLP_METHODS = ("trapezoidal", "hermite-simpson")
@@ -69,17 +69,30 @@ class _NodePart(Quadrature):
 
 
 class _Structure:
-    """Fixed-pattern sparse matrix ``rows = s·dim + i``, ``cols = index_key[s, j]``, values per key block."""
+    """Fixed-pattern sparse matrix ``rows = s·dim + i``, ``cols = index_key[s, j]``, values per key block.
 
-    def __init__(self, dim: int, index: dict[str, NDArray[np.intp]], n_cols: int) -> None:
+    ``masks[key]`` ``(dim, width)`` selects the structural entries ``(i, j)`` of a block (default: all); the
+    blocks passed to :meth:`data` and :meth:`matrix` are dense ``(ns, dim, width)`` and must be zero outside.
+    """
+
+    def __init__(self, dim: int, index: dict[str, NDArray[np.intp]], n_cols: int,
+                 masks: dict[str, NDArray[np.bool_]] | None = None) -> None:
         self.keys = [k for k, idx in index.items() if idx.shape[1] > 0]
         self.index = {k: index[k] for k in self.keys}
         self.dim = dim
         ns = next(iter(index.values())).shape[0]
-        aff = StackedAffine(dim, ns)
+        base = (np.arange(ns) * dim)[:, None]
+        self._select: dict[str, tuple[NDArray, NDArray] | None] = {}
+        rows, cols = [], []
         for key in self.keys:
-            aff.add_block(np.ones((ns, dim, index[key].shape[1])), index[key])
-        rows, cols, _ = aff.coo()
+            mask = None if masks is None else masks.get(key)
+            dense = mask is None or bool(np.all(mask))
+            ii, jj = np.nonzero(np.ones((dim, index[key].shape[1]), dtype=bool) if dense else mask)
+            self._select[key] = None if dense else (ii, jj)
+            rows.append((base + ii).ravel())
+            cols.append(index[key][:, jj].ravel())
+        rows = np.concatenate(rows) if rows else np.zeros(0, dtype=np.intp)
+        cols = np.concatenate(cols) if cols else np.zeros(0, dtype=np.intp)
         self.shape = (ns * dim, n_cols)
         order = sp.csr_matrix((np.arange(rows.size, dtype=float) + 1, (rows, cols)), shape=self.shape)
         if order.nnz != rows.size:  # duplicate entries: sum them on every build
@@ -89,6 +102,17 @@ class _Structure:
             self._perm = order.data.astype(np.intp) - 1
             self._indices, self._indptr = order.indices, order.indptr
         self.pattern = sp.csr_matrix((np.ones(rows.size), (rows, cols)), shape=self.shape)
+
+    def _values(self, blocks: dict[str, NDArray]) -> NDArray:
+        """The structural entries of the blocks, key by key, sample-major."""
+        if not self.keys:
+            return np.zeros(0)
+        parts = []
+        for key in self.keys:
+            B, sel = blocks[key], self._select[key]
+            parts.append(np.asarray(B, dtype=float).ravel() if sel is None
+                         else np.asarray(B, dtype=float)[:, sel[0], sel[1]].ravel())
+        return np.concatenate(parts)
 
     @property
     def fixed(self) -> bool:
@@ -105,15 +129,11 @@ class _Structure:
 
     def data(self, blocks: dict[str, NDArray]) -> NDArray:
         """The CSR values (on ``indices``, ``indptr``) of the matrix of ``blocks`` (needs :attr:`fixed`)."""
-        vals = np.concatenate([np.asarray(blocks[k], dtype=float).ravel() for k in self.keys]) \
-            if self.keys else np.zeros(0)
-        return vals[self._perm]
+        return self._values(blocks)[self._perm]
 
     def matrix(self, blocks: dict[str, NDArray]) -> sp.csr_matrix:
         if self._perm is None:
-            vals = np.concatenate([np.asarray(blocks[k], dtype=float).ravel() for k in self.keys]) \
-                if self.keys else np.zeros(0)
-            return sp.csr_matrix((vals, (self._rows, self._cols)), shape=self.shape)
+            return sp.csr_matrix((self._values(blocks), (self._rows, self._cols)), shape=self.shape)
         return sp.csr_matrix((self.data(blocks), self._indices, self._indptr), shape=self.shape)
 
     def vjp(self, blocks: dict[str, NDArray], v: NDArray) -> NDArray:
@@ -191,7 +211,10 @@ class NLPTranscription:
         self.interval_index = {"xk": lay.x[:-1], "xk1": lay.x[1:], "uk": lay.u[:-1], "uk1": lay.u[1:],
                                "um": lay.um, "p": np.broadcast_to(lay.p, (ns, lay.p.size))}
         keys = INTERVAL_KEYS if self.hs else tuple(k for k in INTERVAL_KEYS if k != "um")
-        self.defect_structure = _Structure(problem.n_states, {k: self.interval_index[k] for k in keys}, n)
+        self.sparsity = problem.sparsity
+        masks = None if problem.sparsity is None else defect_masks(problem.sparsity.jacobian, problem.n_states,
+                                                                     problem.n_controls, self.hs)
+        self.defect_structure = _Structure(problem.n_states, {k: self.interval_index[k] for k in keys}, n, masks)
         # samples of the nonlinear objective: nodes (when L is given), midpoints (midpoint quadrature)
         self.node_samples = problem.L is not None
         self.mid_samples = self.w_mid is not None and (problem.L is not None or len(problem.lagrange) > 0)
@@ -295,7 +318,7 @@ class NLPTranscription:
         out = np.zeros((n, m, m))
         if lam is not None:
             if prob.hess is not None:
-                out += _stage_blocks(prob.hess(t, X, U, P, lam), prob)
+                out += stage_blocks(prob.hess(t, X, U, P, lam), prob)
             else:
                 def contract(D):
                     return np.matmul(lam[:, None, :], np.concatenate(D, axis=2))[:, 0, :]
@@ -303,7 +326,7 @@ class NLPTranscription:
                 out += self._second(fn, X, U, P, contract, prob.jac is not None)
         if wL is not None and prob.L is not None:
             if prob.L_hess is not None:
-                out += wL[:, None, None] * _stage_blocks(prob.L_hess(t, X, U, P), prob)
+                out += wL[:, None, None] * stage_blocks(prob.L_hess(t, X, U, P), prob)
             else:
                 def contract(D):
                     return wL[:, None] * np.concatenate(D, axis=1)
@@ -377,6 +400,33 @@ class NLPTranscription:
                                                   ((n, nx), (n, nu), (n, n_p)),
                                                   ("(n, n_states)", "(n, n_controls)", "(n, n_params)")):
                 check(name, np.zeros((n, 0)) if value is None and shape[1] == 0 else value, shape, labels)
+        if self.sparsity is not None:
+            self._check_sparsity(t, X, U, P)
+
+    def _check_sparsity(self, t: NDArray, X: NDArray, U: NDArray, P: NDArray) -> None:
+        """Raise a ValidationError when the model's derivatives at these stages have nonzeros outside
+        :attr:`NLProblem.sparsity` (the transcription would drop them)."""
+        prob, sparsity = self.problem, self.sparsity
+        names = ([f"x{i}" for i in range(prob.n_states)] + [f"u{i}" for i in range(prob.n_controls)]
+                 + [f"p{i}" for i in range(prob.n_params)])
+
+        def fail(what: str, outside: NDArray) -> None:
+            r, c = np.argwhere(outside)[0]
+            raise ValidationError(f"sparsity.{what} misses {int(outside.sum())} structural nonzeros of the model at "
+                                  f"the initial guess, e.g. row {r}, column {c} ({names[c]}): declare them (or give "
+                                  f"no sparsity)")
+
+        if prob.jac is not None:
+            J = np.concatenate(self._jac(t, X, U, P), axis=2)
+            outside = np.any(J != 0, axis=0) & ~sparsity.jacobian
+            if outside.any():
+                fail("jacobian", outside)
+        if sparsity.hessian is not None:
+            lam = np.random.default_rng(0).uniform(0.5, 1.5, X.shape)
+            H = self.stage_hessian(t, X, U, P, lam, np.ones(t.size) if prob.L is not None else None)
+            outside = np.any(H != 0, axis=0) & ~sparsity.hessian
+            if outside.any():
+                fail("hessian", outside)
 
     def _L_grad(self, t, X, U, P) -> tuple[NDArray, NDArray, NDArray]:
         """``L_grad`` with empty blocks filled in (values as returned), or stage differences of ``L``."""
@@ -594,26 +644,3 @@ def _inside(lb: NDArray, ub: NDArray) -> NDArray:
     lo, hi = np.isfinite(lb), np.isfinite(ub)
     return np.where(lo & hi, 0.5 * (np.where(lo, lb, 0.0) + np.where(hi, ub, 0.0)),
                     np.where(lo, lb, np.where(hi, ub, 0.0)))
-
-
-#: Names of the six stage Hessian blocks a model's ``hess`` / ``L_hess`` returns, with their row/column variables.
-STAGE_BLOCKS = (("xx", "x", "x"), ("xu", "x", "u"), ("uu", "u", "u"), ("xp", "x", "p"), ("up", "u", "p"),
-                ("pp", "p", "p"))
-
-
-def _stage_blocks(blocks: Any, prob: NLProblem) -> NDArray:
-    """The full symmetric ``(n, m, m)`` stage Hessian from ``(Hxx, Hxu, Huu, Hxp, Hup, Hpp)``."""
-    size = {"x": prob.n_states, "u": prob.n_controls, "p": prob.n_params}
-    offset = {"x": 0, "u": size["x"], "p": size["x"] + size["u"]}
-    n = np.shape(blocks[0])[0]
-    m = sum(size.values())
-    out = np.zeros((n, m, m))
-    for (name, r, c), B in zip(STAGE_BLOCKS, blocks):
-        if B is None or size[r] == 0 or size[c] == 0:
-            continue
-        B = np.asarray(B, dtype=float)
-        rs, cs = slice(offset[r], offset[r] + size[r]), slice(offset[c], offset[c] + size[c])
-        out[:, rs, cs] += B
-        if r != c:
-            out[:, cs, rs] += np.swapaxes(B, 1, 2)
-    return out

@@ -81,7 +81,7 @@ from ..devices.mr_damper import (
 from ..vehicle.model import LateralModel
 from .bounds import STIFFNESS_BOUNDS
 from .cases import CaseResult, StudyConfig
-from .simultaneous import SimultaneousProblem, default_nlp_method
+from .simultaneous import SimultaneousProblem, default_nlp_method, with_sparsity
 
 __all__ = [
     "EPS",
@@ -284,9 +284,9 @@ class MRProblem(SimultaneousProblem):
         N, m = self.n_states, N_DAMPERS
         bounds, equality = self.cfg.boundary_conditions(N)
         bounds += [("p", self.p_bounds[0], self.p_bounds[1]), ("u", [0.0] * m, [self.v_max] * m)]
-        return NLProblem(0.0, self.cfg.horizon, self.f, N, m, len(self.plant), jac=self.jac, L=self.L,
-                         L_grad=self.L_grad, hess=self.hess, L_hess=self.L_hess, bounds=bounds, equality=equality,
-                         name=f"{self.cfg.model}-mr-simultaneous")
+        return with_sparsity(NLProblem(0.0, self.cfg.horizon, self.f, N, m, len(self.plant), jac=self.jac,
+                                       L=self.L, L_grad=self.L_grad, hess=self.hess, L_hess=self.L_hess,
+                                       bounds=bounds, equality=equality, name=f"{self.cfg.model}-mr-simultaneous"))
 
     # -- simulation ----------------------------------------------------------------------------------
     def mesh(self, nt: int | None = None) -> NDArray:

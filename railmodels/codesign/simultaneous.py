@@ -28,13 +28,20 @@ from typing import Any
 import numpy as np
 
 import dtqp
-from dtqp.nlp import NLProblem, progress_printer, solve_nlp
+from dtqp.nlp import NLProblem, detect_sparsity, progress_printer, solve_nlp
 
 from ..analysis.indices import index_derivatives, thesis_index
 from .cases import CaseResult, PlantProblem, StudyConfig
 
 #: Semi-active damping coefficient range [N s/m] (0 … 10× the composite car's lateral secondary damper).
 DAMPER_RANGE = (0.0, 5.5e5)
+
+
+def with_sparsity(problem: NLProblem) -> NLProblem:
+    """``problem`` with the structural sparsity of its stage derivatives (:func:`dtqp.nlp.detect_sparsity`: the
+    rail models' derivatives are polynomial in ``(ξ, u, p)``, the MR law's smoothed ``|·|`` analytic, so the
+    nonzeros at random stages are the structural ones)."""
+    return problem.replace(sparsity=detect_sparsity(problem))
 
 
 def default_nlp_method() -> str:
@@ -183,9 +190,10 @@ class SimultaneousProblem:
             bounds.append(("u", [DAMPER_RANGE[0]] * nu, [DAMPER_RANGE[1]] * nu))
         elif self.cfg.force_bound is not None:
             bounds.append(("u", [-self.cfg.force_bound] * nu, [self.cfg.force_bound] * nu))
-        return NLProblem(0.0, self.cfg.horizon, self.f, nx, nu, len(self.plant), jac=self.jac, L=self.L,
-                         L_grad=self.L_grad, hess=self.hess, L_hess=self.L_hess, bounds=bounds, equality=equality,
-                         name=f"{self.cfg.model}-{self.device}-simultaneous")
+        return with_sparsity(NLProblem(0.0, self.cfg.horizon, self.f, nx, nu, len(self.plant), jac=self.jac,
+                                       L=self.L, L_grad=self.L_grad, hess=self.hess, L_hess=self.L_hess,
+                                       bounds=bounds, equality=equality,
+                                       name=f"{self.cfg.model}-{self.device}-simultaneous"))
 
     def solve(self, guess: dtqp.Solution, c_ref: float | None = None, verbose: int = 0,
               max_iter: int = 500, method: str | None = None, progress: Any = None,
