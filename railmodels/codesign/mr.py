@@ -231,7 +231,10 @@ class MRProblem(SimultaneousProblem):
         for c in range(3):
             T[j, c, nx + c * m + j] = 1.0
         T[:, 3, :nx], T[:, 4, :nx] = self.Pm, self.R
-        return np.einsum("jan,abkj,jbm->knm", T, local, T)
+        out = np.zeros((X.shape[0], N, N))
+        for jj in range(m):  # Σ_j T_jᵀ H_j T_j, one damper at a time (batched over the stages)
+            out += np.matmul(T[jj].T[None], np.matmul(np.moveaxis(local[:, :, :, jj], 2, 0), T[jj][None]))
+        return out
 
     def hess(self, t, X, U, P, lam):
         """Blocks of ``∇² Σ_a λ_a f_a``: the damper terms (vehicle rows ``−(λ_ξᵀ B) F``, damper rows
