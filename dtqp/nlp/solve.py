@@ -30,6 +30,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..backends.base import SolverOptions, Status
 from ..certificate import Certificate, Convexity, kkt_residuals
+from ..residuals import user_residual
 from ..errors import SolverNotInstalledError, ValidationError
 from ..qp import QPData
 from ..quadrature import Quadrature
@@ -462,7 +463,17 @@ def _certificate(sc: _Scaled, zt: NDArray, y_def: NDArray, y_eq: NDArray, y_in: 
                  sc.Aineq.tocsc(), sc.bineq, sc.lb, sc.ub)
     primal, dual, gap = kkt_residuals(lin, zt, np.concatenate([y_def, y_eq]), y_in, mu)
     convexity = Convexity(None, "not checked (nonlinear program: first-order conditions only)", float("nan"))
-    return Certificate(primal, dual, gap, KKT_TOL, convexity, False)
+    return Certificate(primal, dual, gap, KKT_TOL, convexity, False, _user_residual(sc.tr, sc.z(zt)))
+
+
+def _user_residual(tr: NLPTranscription, z: NDArray) -> float:
+    """The largest relative violation of the defects, linear rows and bounds at ``z`` in the user's units
+    (:func:`dtqp.residuals.user_residual` of the linearization at ``z``, whose defect rows are ``J z = J z − ζ``)."""
+    J = tr.defects_jacobian(z)
+    n = z.size
+    lin = QPData(sp.csc_matrix((n, n)), np.zeros(n), 0.0, sp.vstack([J, tr.Aeq], format="csc"),
+                 np.concatenate([J @ z - tr.defects(z), tr.beq]), tr.Aineq.tocsc(), tr.bineq, tr.lb, tr.ub)
+    return user_residual(lin, z)
 
 
 def _multipliers(tr: NLPTranscription, y_def: NDArray, y_eq: NDArray, y_in: NDArray, mu: NDArray) -> Multipliers:

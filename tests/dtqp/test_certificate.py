@@ -122,3 +122,16 @@ def test_warm_start_must_be_a_solution():
     with pytest.raises(ValidationError, match=r"warm_start must be a Solution of a problem with the same structure, "
                                               r"or None; got str"):
         dtqp.solve(problem, nt=11, warm_start="x")
+
+
+def test_nlp_certificate_measures_violations_in_user_units():
+    """An NLP solution's certificate carries the largest relative violation of its defects, rows and bounds in
+    the user's units: tiny at an optimum, large where the optimizer was stopped after one iteration."""
+    from dtqp.nlp import solve_nlp
+    from tests.dtqp.test_nlp import pendulum_problem
+
+    done = solve_nlp(pendulum_problem(), nt=21, defects="HS")
+    assert done.status.value == "optimal" and done.certificate.user_primal_residual <= 1e-9
+    assert "user units nan" not in done.certificate.summary()
+    stopped = solve_nlp(pendulum_problem(), nt=21, defects="HS", options={"max_iter": 1})
+    assert stopped.status.value == "max_iterations" and stopped.certificate.user_primal_residual > 1e-6
