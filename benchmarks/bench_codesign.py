@@ -15,7 +15,9 @@ exact-gradient run; the results go to ``benchmarks/README.md``.
 passive dampings, :data:`FULL`). With ``n`` plant variables forward differences cost ``n + 1`` QPs per gradient,
 so for equal iteration counts the fd run can be at most ``inner QPs (fd) / inner QPs (exact)`` times slower than a
 free exact gradient;
-the exact gradient is one complex-step evaluation of the Lagrangian per plant variable, cheaper than a QP. The
+the exact gradient is one complex-step evaluation of the Lagrangian per plant variable, cheaper than a QP. When the
+two runs stop at different objectives, the time each took to reach the same objective (the higher final value) is
+printed as well: the comparison at the same optimum. The
 NLP is a local method on the joint problem and may stop in another corner of the plant box than the nested
 loop.
 """
@@ -65,6 +67,7 @@ def nested(cfg: StudyConfig, gradient: str, which: str = "secondary") -> dict:
     elapsed = time.perf_counter() - start
     inner = [h.time for h in result.history if not h.cached]
     return {"case": f"nested ({len(names)} plant), gradient={gradient}", "time": elapsed, "objective": result.objective,
+            "history": [(h.objective, 0.0 if h.cached else h.time) for h in result.history],
             "outer_iterations": int(getattr(result.outer, "nit", -1)), "inner_solves": result.n_inner_solves,
             "inner_time": float(np.sum(inner)), "status": result.status.value, "plant": result.plant()}
 
@@ -128,6 +131,22 @@ def report(cfg: StudyConfig, rows: list[dict], what: str) -> None:
               f"{(r['objective'] - rows[0]['objective']) / abs(rows[0]['objective']):+.2e} relative; plant "
               + ", ".join(f"{k} = {v:.3e}" for k, v in r["plant"].items()))
     print("  nested exact plant: " + ", ".join(f"{k} = {v:.3e}" for k, v in rows[0]["plant"].items()))
+    fd = next((r for r in rows[1:] if "history" in r), None)
+    if fd is not None:
+        target = max(fd["objective"], rows[0]["objective"])
+        t_exact, t_fd = time_to(rows[0]["history"], target), time_to(fd["history"], target)
+        print(f"  time to the same objective ({target:.8e}, the higher of the two final values), inner solves: "
+              f"exact {t_exact:.2f} s, fd {t_fd:.2f} s -> fd / exact {t_fd / t_exact:.2f}x")
+
+
+def time_to(history: list[tuple[float, float]], target: float) -> float:
+    """Cumulative inner-solve time [s] until the first candidate whose objective is within 1e-9 of ``target``."""
+    spent = 0.0
+    for objective, seconds in history:
+        spent += seconds
+        if objective <= target * (1 + 1e-9):
+            return spent
+    return float("inf")
 
 
 if __name__ == "__main__":
