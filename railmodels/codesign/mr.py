@@ -79,7 +79,6 @@ from ..devices.mr_damper import (
     rhs_and_force,
 )
 from ..vehicle.model import LateralModel
-from .bounds import STIFFNESS_BOUNDS
 from .cases import CaseResult, StudyConfig
 from .simultaneous import SimultaneousProblem, default_nlp_method, with_sparsity
 
@@ -118,7 +117,8 @@ class MRProblem(SimultaneousProblem):
     cfg : study configuration (model, mesh, horizon, speed, track).
     plant : plant variable names held in ``p``.
     theta_ref : reference plant values (the start and the scale of ``p``) [N/m].
-    bounds : ``(lo, hi)`` of every plant variable [N/m].
+    bounds : ``(lo, hi)`` of the plant variables [N/m] (scalars or one per variable); default the study's plant box
+        (:meth:`StudyConfig.plant_box`, so ``cfg.bounds = "physical"`` bounds the MR case too).
     params : damper parameters (default :func:`~railmodels.devices.mr_damper.rail_damper`); the preload ``x0`` is
         set to 0 (see the module docstring).
     eps : smoothing of ``|·|`` (> 0 for the NLP).
@@ -126,9 +126,9 @@ class MRProblem(SimultaneousProblem):
     """
 
     def __init__(self, cfg: StudyConfig, plant: Sequence[str], theta_ref: Sequence[float],
-                 bounds: tuple[float, float] = STIFFNESS_BOUNDS, params: MRDamperParameters | None = None,
+                 bounds: tuple[Any, Any] | None = None, params: MRDamperParameters | None = None,
                  eps: float = EPS, v_max: float | None = None) -> None:
-        super().__init__(cfg, plant, theta_ref, bounds, "active")
+        super().__init__(cfg, plant, theta_ref, cfg.plant_box(plant) if bounds is None else bounds, "active")
         self.device = "mr"
         base = params or rail_damper()
         self.params = dataclasses.replace(base, x0=0.0)

@@ -4,7 +4,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from railmodels.codesign import SECONDARY, StudyConfig, check_orderings, secondary_study
+from railmodels.codesign import (
+    SECONDARY,
+    MRProblem,
+    StudyConfig,
+    check_orderings,
+    secondary_study,
+)
 from railmodels.codesign.bounds import PhysicalLimits, physical_bounds, plant_bounds
 from railmodels.codesign.studies import stability_constraint
 from railmodels.errors import RailModelsError
@@ -40,6 +46,18 @@ def test_physical_study_gives_bound_limited_plants_with_finite_critical_speeds()
     assert cases["S1_nested"].certified and np.isfinite(cases["S1_nested"].extra["metrics"]["critical_speed"])
     check = {c["ordering"]: c for c in check_orderings(cases)}
     assert check["S1_nested <= S4"]["holds"] is None and "outside the physical plant box" in check["S1_nested <= S4"]["reason"]
+
+
+@pytest.mark.parametrize("bounds", ["thesis", "physical"])
+def test_the_mr_case_is_bounded_by_the_study_box(bounds):
+    """The MR case (S3) takes its plant bounds from the study's box by default (as the study passes the box to
+    S1 simultaneous and S2): with ``--bounds physical`` an MR design in the thesis box would be a plant no one can
+    build."""
+    cfg = StudyConfig.steady_state(nt=11, bounds=bounds)
+    lo, hi = cfg.plant_box(SECONDARY)
+    theta = np.array([3e5, 3e5, 7e5])
+    case = MRProblem(cfg, SECONDARY, theta)
+    assert np.allclose(case.p_bounds[0] * theta, lo) and np.allclose(case.p_bounds[1] * theta, hi)
 
 
 def test_stability_constraint_gradient_matches_finite_differences():
