@@ -15,6 +15,7 @@ solution (primal: defects and linear rows; dual: the Lagrangian gradient; gap: c
 """
 from __future__ import annotations
 
+import contextlib
 import sys
 import time
 import warnings
@@ -37,6 +38,7 @@ from ..quadrature import Quadrature
 from ..scaling import Scaling
 from ..solution import Multipliers, Solution, method_description
 from .problem import NLProblem
+from .projections import band_factorization
 from .transcription import NLPTranscription
 
 METHODS = ("trust-constr", "ipopt")
@@ -295,9 +297,11 @@ def _run_trust_constr(sc: _Scaled, zt0: NDArray, opts: SolverOptions, hessian: s
         if opts.time_limit is not None and time.perf_counter() - start > opts.time_limit:
             raise StopIteration
 
+    banded = "factorization_method" not in native  # an explicit one is scipy's own
     try:
-        res = so.minimize(sc.objective, zt0, method="trust-constr", jac=sc.gradient, hess=obj_hess,
-                          constraints=constraints, bounds=bounds, options=native, callback=callback)
+        with band_factorization() if banded else contextlib.nullcontext():
+            res = so.minimize(sc.objective, zt0, method="trust-constr", jac=sc.gradient, hess=obj_hess,
+                              constraints=constraints, bounds=bounds, options=native, callback=callback)
     except (np.linalg.LinAlgError, FloatingPointError, RuntimeError) as exc:
         return OptimizerRun(Status.NUMERICAL_ERROR, None, message=f"trust-constr failed: {type(exc).__name__}: {exc}")
     status = _TRUST_CONSTR_STATUS.get(res.status, Status.SOLVER_ERROR)
