@@ -4,8 +4,24 @@ helpers (layer: uses :mod:`railmodels.vehicle`, :mod:`railmodels.excitation`,
 :mod:`railmodels.devices`)."""
 from __future__ import annotations
 
-from .comfort import sperling_lateral, sperling_weighting, wd_weighting, weighted_lateral, weighted_rms_lateral
-from .indices import IndexData, PerformanceIndex, index_derivatives, index_terms, thesis_index
+from .comfort import (
+    sperling_lateral,
+    sperling_weighting,
+    wd_state_space,
+    wd_weighting,
+    weighted_lateral,
+    weighted_rms_lateral,
+)
+from .indices import (
+    IndexData,
+    IndexSystem,
+    PerformanceIndex,
+    index_derivatives,
+    index_system,
+    index_system_derivatives,
+    index_terms,
+    thesis_index,
+)
 from .simulate import Simulation, simulate
 from .stability import (
     CriticalSpeed,
@@ -19,7 +35,8 @@ from .stability import (
     speed_sweep,
 )
 
-__all__ = ["CriticalSpeed", "EigenvalueSensitivity", "IndexData", "Modes", "PerformanceIndex", "Simulation",
-           "SpeedSweep", "critical_speed", "index_derivatives", "index_terms", "max_real_part",
-           "min_damping_ratio", "modes", "simulate", "speed_sweep", "sperling_lateral", "sperling_weighting",
-           "thesis_index", "wd_weighting", "weighted_lateral", "weighted_rms_lateral"]
+__all__ = ["CriticalSpeed", "EigenvalueSensitivity", "IndexData", "IndexSystem", "Modes", "PerformanceIndex",
+           "Simulation", "SpeedSweep", "critical_speed", "index_derivatives", "index_system",
+           "index_system_derivatives", "index_terms", "max_real_part", "min_damping_ratio", "modes", "simulate",
+           "speed_sweep", "sperling_lateral", "sperling_weighting", "thesis_index", "wd_state_space",
+           "wd_weighting", "weighted_lateral", "weighted_rms_lateral"]

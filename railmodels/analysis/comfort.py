@@ -43,6 +43,19 @@ no upward step, gain 1). It is applied exactly in the frequency domain, ``a_w = 
 ``H_d(-f) = conj(H_d(f))``; unlike a bilinear (Tustin) recursion this has no frequency warping and no
 start-up transient. The RMS follows by Parseval, ``a_w,rms^2 = sum_k |H_d(f_k)|^2 A_k^2 / 2`` (the mean is
 removed by ``H_d(0) = 0``).
+
+**W_d as a state-space filter** (:func:`wd_state_space`, for objectives that weight accelerations inside an
+optimal control problem): ``H_d`` is the series of its three second-order sections, each realized with the
+states ``z_1 = omega^2 x, z_2 = omega x'`` of ``x'' + (omega / Q) x' + omega^2 x = v`` so that every state has
+a static gain of order one,
+
+.. math::  z' = \omega \begin{bmatrix} 0 & 1 \\ -1 & -1/Q \end{bmatrix} z + \begin{bmatrix} 0 \\ \omega
+           \end{bmatrix} v,
+
+with the outputs ``v - z_1 - z_2 / Q_1`` (high pass, ``omega_1``), ``z_1`` (low pass, ``omega_2``) and
+``z_1 + (omega_4 / omega_3) z_2`` (transition, ``omega_4``, ``Q_4``): six states, strictly proper (relative
+degree 3, no feed-through), ``C_f (s I - A_f)^{-1} B_f = H_d(s)`` exactly (tested against
+:func:`wd_weighting`).
 """
 
 from __future__ import annotations
@@ -54,7 +67,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import RailModelsError
 
-__all__ = ["sperling_weighting", "sperling_lateral", "wd_weighting", "weighted_lateral",
+__all__ = ["sperling_weighting", "sperling_lateral", "wd_weighting", "wd_state_space", "weighted_lateral",
            "weighted_rms_lateral", "SPERLING_BAND", "WD_PARAMETERS"]
 
 Array = NDArray[np.float64]
@@ -106,6 +119,37 @@ def wd_weighting(f: ArrayLike) -> NDArray[np.complex128]:
     low = w2 ** 2 / (s ** 2 + w2 * s / p["Q1"] + w2 ** 2)
     transition = (1 + s / w3) / (1 + s / (p["Q4"] * w4) + (s / w4) ** 2)
     return high * low * transition
+
+
+def wd_state_space() -> tuple[Array, Array, Array]:
+    """A state-space realization ``(A_f, B_f, C_f)`` of the W_d weighting (module docstring).
+
+    Returns
+    -------
+    A_f : (6, 6) state matrix [1/s]
+    B_f : (6, 1) input matrix [1/s]; the input is the acceleration [m/s^2] (or any signal)
+    C_f : (1, 6) output matrix [-]; the output ``C_f z`` is the W_d-weighted signal, in the input's unit.
+        There is no feed-through: the filter is strictly proper.
+    """
+    p = WD_PARAMETERS
+    w1, w2, w3, w4 = (2 * np.pi * p[k] for k in ("f1", "f2", "f3", "f4"))
+
+    def section(omega: float, q: float) -> tuple[Array, Array]:
+        return omega * np.array([[0.0, 1.0], [-1.0, -1.0 / q]]), np.array([[0.0], [omega]])
+
+    (A1, b1), (A2, b2), (A3, b3) = section(w1, p["Q1"]), section(w2, p["Q1"]), section(w4, p["Q4"])
+    c1 = np.array([[-1.0, -1.0 / p["Q1"]]])      # high pass: v - z1 - z2/Q1 (feed-through 1)
+    c2 = np.array([[1.0, 0.0]])                  # low pass: z1
+    c3 = np.array([[1.0, w4 / w3]])              # transition: z1 + (w4/w3) z2
+    A = np.zeros((6, 6))
+    A[0:2, 0:2] = A1
+    A[2:4, 0:2], A[2:4, 2:4] = b2 @ c1, A2       # the low pass is driven by the high pass's output ...
+    A[4:6, 2:4], A[4:6, 4:6] = b3 @ c2, A3       # ... and the transition by the low pass's
+    B = np.zeros((6, 1))
+    B[0:2], B[2:4] = b1, b2                      # the high pass's feed-through drives the low pass directly
+    C = np.zeros((1, 6))
+    C[:, 4:6] = c3
+    return A, B, C
 
 
 def _record(t: ArrayLike, a: ArrayLike, periodic: bool) -> tuple[Array, float]:

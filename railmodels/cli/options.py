@@ -4,10 +4,13 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+import numpy as np
+
 import dtqp
 
+from ..analysis.indices import index_system
 from ..codesign.bounds import BOUND_SETS
-from ..codesign.cases import INITIAL_CONDITIONS, CaseResult, StudyConfig
+from ..codesign.cases import INITIAL_CONDITIONS, STUDY_INDICES, CaseResult, StudyConfig
 from ..codesign.orderings import check_orderings
 from ..codesign.simultaneous import default_nlp_method
 from ..errors import RailModelsError
@@ -55,6 +58,13 @@ def add_study_options(p: argparse.ArgumentParser, nlp: bool = True) -> None:
                         "clearance and isolation, bogie rotational resistance; see docs/railmodels.md)")
     p.add_argument("--min-critical-speed", type=number(0.0, 500.0, open_low=True), default=None,
                    help="keep the nested co-design's plant stable with its actuators off at this speed [m/s]")
+    p.add_argument("--index", choices=STUDY_INDICES, default="thesis",
+                   help="objective: 'thesis' (default: eq. 4.2a for the car, 4.1a for the 7-DOF bogie), '4.2a' or "
+                        "'4.1a' (the same, by name, for its model), or 'comfort' (W_d-weighted lateral floor and "
+                        "yaw car-body accelerations plus a small force penalty; weights in docs/railmodels.md)")
+    p.add_argument("--warmup", type=number(0.0, 3600.0), default=0.0,
+                   help="start-up interval [s] left out of the index, for a run from rest (e.g. on a random "
+                        "track: --track ore-high --horizon 10 --warmup 2); a node of the mesh, below --horizon")
     p.add_argument("--quick", action="store_true", help="a coarse mesh (nt 41) and, from rest, a short horizon")
     if nlp:
         p.add_argument("--no-nlp", action="store_true",
@@ -85,7 +95,7 @@ def config_from_args(args: argparse.Namespace, model: str = "17dof") -> StudyCon
     common = {"model": model, "speed": args.speed, "track": args.track, "nt": nt, "solver": args.solver,
               "force_bound": args.force_bound, "nlp_solver": nlp_solver or default_nlp_method(),
               "bounds": args.bounds, "min_critical_speed": args.min_critical_speed,
-              "force_bound_factor": _force_bound_factor(args)}
+              "force_bound_factor": _force_bound_factor(args), "index": args.index, "warmup": args.warmup}
     if initial == "periodic":
         if args.horizon is not None:
             raise RailModelsError(f"--horizon must not be given with --initial periodic, whose horizon is --periods "
@@ -127,6 +137,7 @@ def study_data(cfg: StudyConfig, cases: dict[str, CaseResult], prefix: str, tota
     """The JSON of a study table (``prefix`` ``"S"``, ``"P"`` or ``"G"``): cases, scenario, mesh, orderings and
     the improvement factors of the passive case (``<prefix>5``) over open-loop control and nested co-design."""
     passive = cases.get(f"{prefix}5")
+    system = index_system(cfg.vehicle_model("active"), cfg.index_name)
     improvement = {}
     for other in (f"{prefix}4", f"{prefix}1_nested"):
         if passive is not None and other in cases:
@@ -134,9 +145,11 @@ def study_data(cfg: StudyConfig, cases: dict[str, CaseResult], prefix: str, tota
             improvement[f"{prefix}5/{other}"] = passive.objective / den if den > 0 else float("inf")
     return {"cases": {name: c.as_dict() for name, c in cases.items()},
             "vehicle": cfg.vehicle_model("active").vehicle.name, "speed": cfg.v, "track": cfg.track,
-            "horizon": cfg.horizon, "initial": cfg.initial,
+            "horizon": cfg.horizon, "warmup": cfg.warmup, "initial": cfg.initial,
             "mesh": {"nt": cfg.nt, "kind": "ED", "defects": "TR", "quadrature": "CTR"},
             "force_bound": cfg.force_bound, "bounds": cfg.bounds, "min_critical_speed": cfg.min_critical_speed,
+            "index": {"name": cfg.index_name,
+                      "weights": dict(zip(system.row_names, map(float, np.diag(system.data.W))))},
             "orderings": check_orderings(cases), "improvement": improvement,
             "total_time": total_time}
 

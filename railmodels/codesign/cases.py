@@ -7,6 +7,16 @@ function of its plant, and the result of one case.
   the vehicle at rest in the track frame at ``t = 0``, ``ξ(0) = 0``, over ``[0, T]``;
 * objective = the performance index (eq. 4.2a for the car, eq. 4.1a for the bogie) in output form
   ``∫ (C ξ + D u + e)ᵀ W (C ξ + D u + e) dt`` with ``e = F w + F_d w'`` — body *accelerations* (comfort);
+  with ``StudyConfig.index = "comfort"`` the EN 12299 / ISO 2631 ``W_d``-weighted floor and yaw accelerations
+  plus a small force penalty, realized by appending the ``W_d`` filter states to ``ξ``
+  (:func:`~railmodels.analysis.indices.index_system`), so the problem stays LQ;
+* a start-up interval left out of the objective (``StudyConfig.warmup = t_w`` [s], for random tracks): the
+  weight of every row but the slot forces becomes ``w(t) W_ii`` with the window ``w = 0`` before ``t_w``,
+  ``1/2`` at ``t_w`` and ``1`` after; the window edge must be a node of the study mesh, so the composite
+  trapezoid of those rows is exactly the trapezoid over ``[t_w, T]`` (:func:`dtqp.output_objective`). The
+  slot-force rows (``damper:<slot>``, the control effort) keep their weight over the whole horizon: without
+  them the controls of the warm-up would cost nothing, so the problem would have no unique solution (and no
+  positive-definite control Hessian for the Riccati backend). The dynamics run from ``t = 0``;
 
 and its exact derivatives with respect to ``θ`` (for the envelope-theorem gradients of nested co-design).
 """
@@ -21,7 +31,7 @@ import numpy as np
 
 import dtqp
 
-from ..analysis.indices import index_derivatives, thesis_index
+from ..analysis.indices import IndexSystem, index_system, index_system_derivatives
 from ..errors import RailModelsError
 from ..excitation.track import PeriodicTrack, random_track
 from ..vehicle.catalog import STUDY_SPEED
@@ -31,6 +41,10 @@ from .bounds import BOUND_SETS, plant_bounds
 SECONDARY = ("k_sx", "k_sy", "k_sz")
 PRIMARY = ("k_px", "k_py")
 INITIAL_CONDITIONS = ("rest", "periodic")
+#: ``StudyConfig.index`` values: ``thesis`` (eq. 4.2a for the car, 4.1a for the bogie), the thesis index by
+#: its name (only for its model) or ``comfort`` (:mod:`railmodels.analysis.indices`)
+STUDY_INDICES = ("thesis", "4.2a", "4.1a", "comfort")
+_THESIS_INDEX = {"17dof": "4.2a", "7dof": "4.1a"}
 
 
 def make_track(name: str, seed: int = 0):
@@ -61,6 +75,14 @@ class StudyConfig:
     initial : ``"rest"`` — the vehicle at rest in the track frame at ``t = 0``, ``ξ(0) = 0`` (the thesis' start,
         with its start-up transient) — or ``"periodic"`` — the periodic steady state ``ξ(0) = ξ(T)`` on the
         periodic track, for a horizon of whole track periods (:meth:`steady_state`).
+    index : the objective: ``"thesis"`` (default; eq. 4.2a for the car, 4.1a for the bogie), ``"4.2a"`` or
+        ``"4.1a"`` (the same, named; each only for its model), or ``"comfort"`` — the ``W_d``-weighted lateral
+        floor accelerations (weight 1/3 each [-]) and yaw acceleration (``(0.2 m/rad)²``) of the car body plus
+        ``1e-10 (m/s²)²/N²`` on each slot force, in (m/s²)² s (:mod:`railmodels.analysis.indices`).
+    warmup : start-up interval [s] left out of the objective, ``0 ≤ warmup < horizon`` (default 0), for a run
+        from rest on a random track: the weights of all rows but the slot forces are zero before it (module
+        docstring). It must be a node of the study mesh, ``warmup · (nt − 1) / horizon`` a whole number; with
+        ``initial="periodic"`` it must be 0.
     """
 
     model: str = "17dof"
@@ -75,8 +97,17 @@ class StudyConfig:
     bounds: str = "thesis"
     min_critical_speed: float | None = None
     force_bound_factor: float | None = None
+    index: str = "thesis"
+    warmup: float = 0.0
 
     def __post_init__(self) -> None:
+        if self.index not in STUDY_INDICES:
+            raise RailModelsError(f"index must be one of {', '.join(STUDY_INDICES)}; got {self.index!r}")
+        if self.index in _THESIS_INDEX.values() and self.index != _THESIS_INDEX.get(self.model):
+            raise RailModelsError(f"index {self.index!r} is the index of the "
+                                  f"{'17-DOF car' if self.index == '4.2a' else '7-DOF bogie'}; got model "
+                                  f"{self.model!r} (use index 'thesis' for the model's own thesis index)")
+        self._check_warmup()
         if self.force_bound_factor is not None and not (np.isfinite(self.force_bound_factor)
                                                          and self.force_bound_factor > 0):
             raise RailModelsError(f"force_bound_factor must be positive; got {self.force_bound_factor!r}")
@@ -95,6 +126,47 @@ class StudyConfig:
                 raise RailModelsError(f"horizon must be a whole number of track periods L/V = "
                                       f"{self.track_period:.6g} s for initial='periodic'; got {self.horizon:.6g} s "
                                       f"({periods:.6g} periods): use StudyConfig.steady_state(periods=...)")
+
+    def _check_warmup(self) -> None:
+        warmup = self.warmup
+        if isinstance(warmup, bool) or not isinstance(warmup, (int, float)) or not np.isfinite(warmup):
+            raise RailModelsError(f"warmup must be a finite time [s]; got {warmup!r}")
+        if not 0.0 <= warmup < self.horizon:
+            raise RailModelsError(f"warmup must satisfy 0 <= warmup < horizon = {self.horizon:g} s; got {warmup:g} s")
+        if warmup and self.initial == "periodic":
+            raise RailModelsError(f"warmup must be 0 for initial='periodic' (the steady state has no start-up "
+                                  f"transient); got {warmup:g} s")
+        node = warmup * (self.nt - 1) / self.horizon
+        if abs(node - round(node)) > 1e-9 * max(1.0, node):
+            h = self.horizon / (self.nt - 1)
+            raise RailModelsError(f"warmup must be a node of the study mesh (a multiple of h = horizon / (nt - 1) = "
+                                  f"{h:.6g} s) so that the window edge is integrated exactly; got {warmup:g} s "
+                                  f"between the nodes {np.floor(node) * h:.6g} and {np.ceil(node) * h:.6g} s")
+
+    def objective_window(self, t: np.ndarray) -> np.ndarray:
+        """The window ``w(t)`` (n,) [-] that multiplies the objective weights: 1 without a warmup, else 0 before
+        :attr:`warmup`, 1/2 at it (a mesh node) and 1 after."""
+        t = np.asarray(t, dtype=float)
+        if not self.warmup:
+            return np.ones(t.shape)
+        tol = 1e-9 * self.horizon
+        return np.where(t > self.warmup + tol, 1.0, np.where(t < self.warmup - tol, 0.0, 0.5))
+
+    def row_windows(self, t: np.ndarray, system: IndexSystem) -> np.ndarray:
+        """(n, n_y) [-] the window of each objective row of ``system``: :meth:`objective_window` for the index
+        rows, 1 for the slot-force rows (:attr:`IndexSystem.force_rows`, weighted over the whole horizon)."""
+        return np.where(system.force_rows[None, :], 1.0, self.objective_window(t)[:, None])
+
+    def objective_weight(self, system: IndexSystem) -> Any:
+        """The objective weight as :func:`dtqp.output_objective` takes it: ``W`` itself without a warmup, else the
+        time function ``diag(w_i(t)) W`` of the row windows (:meth:`row_windows`; ``W`` is diagonal)."""
+        W = system.data.W
+        if not self.warmup:
+            return W
+        if np.any(W - np.diag(np.diag(W))):
+            raise RailModelsError(f"the weight of index {system.name!r} must be diagonal for a warmup window; got "
+                                  f"off-diagonal entries")
+        return lambda t: self.row_windows(t, system)[:, :, None] * W
 
     @classmethod
     def steady_state(cls, periods: int = 1, **kwargs: Any) -> StudyConfig:
@@ -129,13 +201,16 @@ class StudyConfig:
 
     @property
     def index_name(self) -> str:
-        return "4.2a" if self.model == "17dof" else "4.1a"
+        """The index the study minimizes: ``"4.2a"`` (car) or ``"4.1a"`` (bogie) for ``index="thesis"``, else
+        :attr:`index` (:func:`~railmodels.analysis.indices.index_system` takes it)."""
+        return _THESIS_INDEX[self.model] if self.index == "thesis" else self.index
 
     def describe(self) -> dict[str, Any]:
         return {"model": self.model, "speed": self.v, "track": self.track, "horizon": self.horizon,
                 "nt": self.nt, "force_bound": self.force_bound, "defects": "TR", "quadrature": "CTR",
                 "nlp_solver": self.nlp_solver, "initial": self.initial, "bounds": self.bounds,
-                "min_critical_speed": self.min_critical_speed, "force_bound_factor": self.force_bound_factor}
+                "min_critical_speed": self.min_critical_speed, "force_bound_factor": self.force_bound_factor,
+                "index": self.index_name, "warmup": self.warmup}
 
 
 class _TimeMemo:
@@ -195,32 +270,56 @@ class PlantProblem:
             return (w @ F.T + wd @ Fd.T)[:, :, None]
         return e
 
+    def disturbance_of(self, system: IndexSystem) -> Any:
+        """The state disturbance ``d(t)`` (n, n_states, 1) of an index system: the model's
+        (:meth:`LateralModel.state_disturbance`) and, below it, the filter rows ``E_w,f w + E_wd,f w'``."""
+        if system.n_filter == 0:
+            return self.disturbance
+        n = self.model.n_states
+        E_f, Ed_f = system.E_w[n:], system.E_wd[n:]
+        inputs, vehicle = self._inputs, self.disturbance
+
+        def d(t: np.ndarray) -> np.ndarray:
+            w, wd = inputs(t)
+            return np.concatenate([vehicle(t), (w @ E_f.T + wd @ Ed_f.T)[:, :, None]], axis=1)
+        return d
+
+    def _disturbance_derivative(self, der: IndexSystem) -> Any:
+        """``∂d/∂θ`` of an index-system derivative, or ``None`` when it is zero (the track inputs enter through
+        plant-independent matrices in every model of the package)."""
+        if not (np.any(der.E_w) or np.any(der.E_wd)):
+            return None
+        inputs, E, Ed = self._inputs, der.E_w, der.E_wd
+        return lambda t: (inputs(t)[0] @ E.T + inputs(t)[1] @ Ed.T)[:, :, None]
+
     def problem(self, theta: Sequence[float]) -> tuple[dtqp.LQProblem, list[dtqp.ProblemDerivative]]:
         th = self.theta_dict(theta)
-        ss = self.model.state_space(th)
-        index = thesis_index(self.model, self.cfg.index_name, th)
-        data = index.stacked()
-        nx = ss.A.shape[0]
-        nu = ss.B.shape[1] if self.controlled else 0
-        e = self._offset(data.F, data.F_d)
-        lagrange = dtqp.output_objective(data.C, data.D if nu else None, e, data.W, n_states=nx, n_controls=nu)
+        system = index_system(self.model, self.cfg.index_name, th)
+        ders = index_system_derivatives(self.model, self.cfg.index_name, th)
+        data = system.data
+        nx = system.n_states
+        nu = system.B.shape[1] if self.controlled else 0
+        offsets = [data.F, data.F_d, *(a for p in self.plant for a in (ders[p].data.F, ders[p].data.F_d))]
+        e = self._offset(data.F, data.F_d) if any(np.any(a) for a in offsets) else None
+        W = self.cfg.objective_weight(system)
+        lagrange = dtqp.output_objective(data.C, data.D if nu else None, e, W, n_states=nx, n_controls=nu)
         bounds, equality = self.cfg.boundary_conditions(nx)
         if nu and self.cfg.force_bound is not None:
             fb = float(self.cfg.force_bound)
             bounds.append(("u", [-fb] * nu, [fb] * nu))
-        problem = dtqp.LQProblem(0.0, self.cfg.horizon, A=ss.A, B=ss.B if nu else None, d=self.disturbance,
-                                 n_states=nx, n_controls=nu, lagrange=lagrange, bounds=bounds, equality=equality,
+        problem = dtqp.LQProblem(0.0, self.cfg.horizon, A=system.A, B=system.B if nu else None,
+                                 d=self.disturbance_of(system), n_states=nx, n_controls=nu, lagrange=lagrange,
+                                 bounds=bounds, equality=equality,
                                  name=f"{self.cfg.model}-{'active' if nu else 'passive'}")
-        ders = self.model.derivatives(th)
-        dindex = index_derivatives(self.model, index, th)
         derivatives = []
         for name in self.plant:
-            dC, dD, dF, dFd = dindex[name]
+            der = ders[name].data
             lag = dtqp.output_objective_derivative(
-                data.C, data.D if nu else None, e, data.W, dC=dC, dD=dD if nu else None,
-                de=self._offset(dF, dFd) if (np.any(dF) or np.any(dFd)) else None, n_states=nx, n_controls=nu)
+                data.C, data.D if nu else None, e, W, dC=der.C, dD=der.D if nu else None,
+                de=self._offset(der.F, der.F_d) if (np.any(der.F) or np.any(der.F_d)) else None, n_states=nx,
+                n_controls=nu)
             derivatives.append(dtqp.ProblemDerivative(A=ders[name].A, B=ders[name].B if nu else None,
-                                                      lagrange=lag))
+                                                      d=self._disturbance_derivative(ders[name]), lagrange=lag))
         return problem, derivatives
 
     def __call__(self, theta: Sequence[float]) -> tuple[dtqp.LQProblem, list[dtqp.ProblemDerivative]]:

@@ -3,8 +3,9 @@ r"""Measures of a solved co-design case beside its index: ride comfort, forces a
 For a case solved on the study mesh ``t_0 .. t_N`` (outputs along its optimal trajectory from
 :mod:`railmodels.codesign.evaluation`):
 
-* ``terms`` — each term ``ρ_i ∫ r_i² dt`` of the index (eq. 4.2a / 4.1a) by the composite trapezoid rule,
-  the quadrature of the study, so the terms sum to the objective;
+* ``terms`` — each term ``ρ_i ∫ w_i(t) r_i² dt`` of the index (eq. 4.2a / 4.1a, or the comfort index's rows
+  ``wd:<acceleration>`` and ``damper:<slot>``) by the composite trapezoid rule, the quadrature of the study, so
+  the terms sum to the objective (``w_i`` the row's warmup window, ``StudyConfig.row_windows``);
 * ``rms_lateral_acceleration`` / ``peak_lateral_acceleration`` [m/s²] — car-body lateral acceleration at the
   floor over each bogie centre and at the car centre (``acc:y_floor_t1, y_floor_c, y_floor_t2``; the truck
   frame ``acc:y_t1`` for the 7-DOF bogie), RMS ``sqrt(∫ a² dt / T)`` by the trapezoid rule;
@@ -20,6 +21,9 @@ For a case solved on the study mesh ``t_0 .. t_N`` (outputs along its optimal tr
   passive elements only: actuators off for the active cases, and for the semi-active and MR cases passive
   dampers of the mean coefficient — ``c̄ = mean c(t)`` for linear dampers, the energy-equivalent
   ``c̄ = −∫ Σ F_s v dt / ∫ Σ v² dt`` for MR dampers.
+
+With a warmup (``StudyConfig.warmup``) the measures of the record (accelerations, comfort, forces, power,
+deflection) are taken over ``[warmup, T]``, the part of the horizon the index counts.
 """
 from __future__ import annotations
 
@@ -29,10 +33,9 @@ import numpy as np
 from scipy.integrate import trapezoid
 
 from ..analysis.comfort import sperling_lateral, weighted_rms_lateral
-from ..analysis.indices import index_terms
 from ..analysis.stability import critical_speed, min_damping_ratio
 from .cases import CaseResult, PlantProblem, StudyConfig
-from .evaluation import case_device, case_outputs, slot_forces
+from .evaluation import case_device, case_outputs, index_rows, slot_forces
 
 __all__ = ["FLOOR_POINTS", "case_metrics"]
 
@@ -47,16 +50,17 @@ def _rms(t: np.ndarray, values: np.ndarray) -> np.ndarray:
 
 
 def _passive_equivalent(cfg: StudyConfig, device: str, case: CaseResult, forces: np.ndarray,
-                        velocity: np.ndarray) -> tuple[Any, dict[str, float]]:
-    """The designed vehicle with passive elements only, and its plant values (see the module docstring)."""
+                        velocity: np.ndarray, keep: np.ndarray) -> tuple[Any, dict[str, float]]:
+    """The designed vehicle with passive elements only, and its plant values (see the module docstring), from the
+    record ``keep`` (nt,) of the mesh nodes (``forces``, ``velocity`` on those nodes)."""
     plant = dict(case.plant)
     if device in ("active", "passive"):
         return cfg.vehicle_model("active" if device == "active" else "passive"), plant
     model = cfg.vehicle_model("passive")
     slot_damping = "c_sy" if cfg.model == "17dof" else "c_py"
-    t = case.solution.t
+    t = case.solution.t[keep]
     if device == "damper":
-        plant[slot_damping] = float(np.mean(trapezoid(case.solution.U, t, axis=0)) / (t[-1] - t[0]))
+        plant[slot_damping] = float(np.mean(trapezoid(case.solution.U[keep], t, axis=0)) / (t[-1] - t[0]))
     else:
         plant[slot_damping] = float(-trapezoid(np.sum(forces * velocity, axis=1), t)
                                     / max(trapezoid(np.sum(velocity ** 2, axis=1), t), 1e-300))
@@ -69,15 +73,19 @@ def case_metrics(cfg: StudyConfig, name: str, case: CaseResult) -> dict[str, Any
     t = sol.t
     device = case_device(name, case)
     lq = PlantProblem(cfg, "passive" if device == "passive" else "active", list(case.plant))
-    terms = index_terms(lq.model, cfg.index_name)
+    system, rows = index_rows(cfg, name, case)
+    window, row_windows = cfg.objective_window(t), cfg.row_windows(t, system)
     floor = FLOOR_POINTS[cfg.model]
     slots = lq.model.control_names if device != "passive" else ()
     deflections = tuple(n for n in lq.model.output_names if n.startswith("defl:sy_")) if cfg.model == "17dof" else ()
-    outputs = case_outputs(cfg, name, case, [*(o for o, _ in terms), *floor, *deflections])
+    outputs = case_outputs(cfg, name, case, [*floor, *deflections])
     periodic = cfg.initial == "periodic"
-    acc = np.column_stack([outputs[o][:, 0] for o in floor])
+    keep = window > 0                                  # the record the index counts: [warmup, T]
+    t_all, t = t, t[keep]
+    acc = np.column_stack([outputs[o][keep, 0] for o in floor])
     metrics: dict[str, Any] = {
-        "terms": {o: float(w * trapezoid(outputs[o][:, 0] ** 2, t)) for o, w in terms},
+        "terms": {o: float(w * trapezoid(row_windows[:, i] * rows[:, i] ** 2, t_all))
+                  for i, (o, w) in enumerate(zip(system.row_names, np.diag(system.data.W)))},
         "rms_lateral_acceleration": dict(zip(floor, map(float, _rms(t, acc)))),
         "peak_lateral_acceleration": dict(zip(floor, map(float, np.max(np.abs(acc), axis=0)))),
         "sperling_lateral": dict(zip(floor, map(float, np.atleast_1d(sperling_lateral(t, acc, periodic=periodic))))),
@@ -86,8 +94,8 @@ def case_metrics(cfg: StudyConfig, name: str, case: CaseResult) -> dict[str, Any
     }
     forces = velocity = np.zeros((t.size, 0))
     if slots:
-        velocity = sol.X[:, :lq.model.n_states] @ lq.model.damper_velocity_map().T
-        forces = slot_forces(lq, device, sol)
+        velocity = sol.X[keep, :lq.model.n_states] @ lq.model.damper_velocity_map().T
+        forces = slot_forces(lq, device, sol)[keep]
         metrics["peak_force"] = dict(zip(slots, map(float, np.max(np.abs(forces), axis=0))))
         metrics["rms_power"] = dict(zip(slots, map(float, _rms(t, forces * velocity))))
         if cfg.force_bound is not None and device == "active":
@@ -95,8 +103,8 @@ def case_metrics(cfg: StudyConfig, name: str, case: CaseResult) -> dict[str, Any
             metrics["force_bound"] = cfg.force_bound
             metrics["force_bound_active"] = dict(zip(slots, map(float, np.mean(at_bound, axis=0))))
     if deflections:
-        metrics["peak_secondary_deflection"] = float(max(np.max(np.abs(outputs[d])) for d in deflections))
-    model, plant = _passive_equivalent(cfg, device, case, forces, velocity)
+        metrics["peak_secondary_deflection"] = float(max(np.max(np.abs(outputs[d][keep])) for d in deflections))
+    model, plant = _passive_equivalent(cfg, device, case, forces, velocity, keep)
     crit = critical_speed(model, plant, v_max=CRITICAL_SPEED_RANGE[1], v_min=CRITICAL_SPEED_RANGE[0])
     metrics["critical_speed"] = crit.speed if crit.found else None
     metrics["critical_speed_message"] = crit.message

@@ -21,8 +21,11 @@ is ``F_s,j = −F_j`` — the sign of a passive damper ``u = −c (R ξ)`` of :m
 The accumulator preload ``−k_1 x_0`` of Spencer's model is a constant force: it is carried by the static
 equilibrium about which the vehicle model is linearized and is left out (``x0 = 0``).
 
-The performance index (4.2a or 4.1a) takes ``F_s`` as its slot-force term: with ``r = C_y(p) ξ + D F_s + e(t)``
-the integrand is ``rᵀ W r`` exactly as in the active case, where ``F_s`` is the control.
+The performance index (4.2a, 4.1a or the comfort index) takes ``F_s`` as its slot-force term: with ``r = C_y(p) ξ
++ D F_s + e(t)`` the integrand is ``rᵀ W r`` exactly as in the active case, where ``F_s`` is the control (with the
+warmup's row windows, :class:`~railmodels.codesign.simultaneous.SimultaneousProblem`). With the comfort index ``ξ``
+holds the ``W_d`` filter states after the vehicle's, so ``x = [ξ; ξ_f; y; z; u]``; the damper maps ``P, R`` are
+zero on the filter states.
 
 Damper and voltage range: the rail-sized damper :func:`~railmodels.devices.mr_damper.rail_damper` (the Spencer set
 ×10, forces of ±15 kN at 2.5 Hz / 15 mm, the range of the car's 54.8 kN s/m passive lateral damper at
@@ -138,8 +141,9 @@ class MRProblem(SimultaneousProblem):
         if not (np.isfinite(self.v_max) and self.v_max > 0):
             raise RailModelsError(f"v_max must be a positive voltage [V]; got {v_max!r}")
         self.eps = float(eps)
-        self.Pm = self.lq.model.damper_displacement_map()
-        self.nx = self.B.shape[0]
+        self.nx = self.B.shape[0]                           # vehicle states and the index's filter states, if any
+        Pm = self.lq.model.damper_displacement_map()
+        self.Pm = np.hstack([Pm, np.zeros((Pm.shape[0], self.nx - Pm.shape[1]))])
         if self.B.shape[1] != N_DAMPERS:
             raise RailModelsError(f"the model must have {N_DAMPERS} slots; got {self.B.shape[1]}")
         self.n_states = self.nx + 3 * N_DAMPERS
@@ -245,20 +249,20 @@ class MRProblem(SimultaneousProblem):
         Hxp[:, :nx] = np.einsum("na,iaj->nji", lam[:, :nx], self.dA)
         return (Hxx, np.zeros((n, N, m)), np.zeros((n, m, m)), Hxp, np.zeros((n, m, n_p)), np.zeros((n, n_p, n_p)))
 
-    def L_hess(self, t, X, U, P):
+    def _L_hess(self, t, X, U, P, W):
         """Blocks of ``∇² rᵀ W r = 2 J_rᵀ W J_r + 2 Σ_y (W r)_y ∇² r_y`` with ``r = C(p) ξ − D F + e``."""
         n, nx, N, m, n_p = X.shape[0], self.nx, self.n_states, N_DAMPERS, len(self.plant)
         xi, _, r = self._residual(t, X, P)
         _, s = self.split(X)
         dF_ds, dF_din = mr_force_gradient(s, xi @ self.Pm.T, xi @ self.R.T, self.params)
-        g = 2 * r @ self.W
+        g = 2 * r @ W
         Jx = np.empty((n, r.shape[1], N))
         Jx[:, :, :nx] = (self._C(P)[None] - np.matmul(self.D[None] * dF_din[0][:, None, :], self.Pm[None])
                          - np.matmul(self.D[None] * dF_din[1][:, None, :], self.R[None]))
         for c in range(3):
             Jx[:, :, nx + c * m:nx + (c + 1) * m] = -self.D[None] * dF_ds[c][:, None, :]
         J = np.concatenate([Jx, np.einsum("iyj,nj->nyi", self.dC, xi)], axis=2)
-        M = 2 * np.matmul(np.swapaxes(J, 1, 2), np.matmul(self.W, J))
+        M = 2 * np.matmul(np.swapaxes(J, 1, 2), np.matmul(W, J))
         Hxx = M[:, :N, :N] + self._damper_hessian(X, U, np.zeros((n, m)), np.zeros((n, m)), -(g @ self.D))
         Hxp = M[:, :N, N:].copy()
         Hxp[:, :nx] += np.einsum("ny,iyj->nji", g, self.dC)
@@ -268,15 +272,15 @@ class MRProblem(SimultaneousProblem):
         xi, Fs = X[:, :self.nx], self.slot_forces(X)
         return xi, Fs, xi @ self._C(P).T + Fs @ self.D.T + self._e(t)
 
-    def L(self, t, X, U, P):
+    def _L(self, t, X, U, P, W):
         r = self._residual(t, X, P)[2]
-        return np.einsum("ni,ij,nj->n", r, self.W, r)
+        return np.einsum("ni,ij,nj->n", r, W, r)
 
-    def L_grad(self, t, X, U, P):
+    def _L_grad(self, t, X, U, P, W):
         xi, _, r = self._residual(t, X, P)
         _, s = self.split(X)
         dF_ds, dF_din = mr_force_gradient(s, xi @ self.Pm.T, xi @ self.R.T, self.params)
-        g = 2 * r @ self.W
+        g = 2 * r @ W
         gF = g @ self.D                                      # dL/dF_s; F_s = −F
         Lxi = g @ self._C(P) - (gF * dF_din[0]) @ self.Pm - (gF * dF_din[1]) @ self.R
         Ls = [-gF * dF_ds[c] for c in range(3)]
@@ -289,7 +293,8 @@ class MRProblem(SimultaneousProblem):
         bounds += [("p", self.p_bounds[0], self.p_bounds[1]), ("u", [0.0] * m, [self.v_max] * m)]
         return with_sparsity(NLProblem(0.0, self.cfg.horizon, self.f, N, m, len(self.plant), jac=self.jac,
                                        L=self.L, L_grad=self.L_grad, hess=self.hess, L_hess=self.L_hess,
-                                       bounds=bounds, equality=equality, name=f"{self.cfg.model}-mr-simultaneous"))
+                                       bounds=bounds, equality=equality, name=f"{self.cfg.model}-mr-simultaneous"),
+                             self._structural_L_hess)
 
     # -- simulation ----------------------------------------------------------------------------------
     def mesh(self, nt: int | None = None) -> NDArray:
@@ -350,14 +355,13 @@ class MRProblem(SimultaneousProblem):
         return case._radau(t_nodes, V, P, t_eval, rtol)
 
     def _radau(self, t_nodes, V, P, t_eval, rtol):
-        model, track = self.lq.model, self.lq.track
         P = np.asarray(P, dtype=float)
 
         def volts(tt):
             return np.array([np.interp(tt, t_nodes, V[:, j]) for j in range(N_DAMPERS)])[None]
 
         def d(tt):
-            return model.state_disturbance(track, np.array([tt]))
+            return self._disturbance(np.array([tt]))[:, :, 0]      # the vehicle's and the filters' rows
 
         def rhs(tt, x):
             return self._rhs(x[None], volts(tt), P, d(tt))[0]
@@ -476,10 +480,11 @@ def run_mr(name: str, cfg: StudyConfig, plant: Sequence[str], theta_ref: Sequenc
 
 def mr_slot_forces(model: LateralModel, X: NDArray, params: MRDamperParameters | None = None,
                    eps: float = EPS) -> NDArray:
-    """Slot forces ``F_s = −F`` (nt, 4) [N] along MR states ``X = [ξ; y; z; u]`` (for the Fig. 4.10 damper
-    forces); ``params`` default :func:`~railmodels.devices.mr_damper.rail_damper`, the damper of :class:`MRProblem`."""
+    """Slot forces ``F_s = −F`` (nt, 4) [N] along MR states ``X = [ξ; y; z; u]`` or, with the comfort index,
+    ``[ξ; ξ_f; y; z; u]`` (for the Fig. 4.10 damper forces); ``params`` default
+    :func:`~railmodels.devices.mr_damper.rail_damper`, the damper of :class:`MRProblem`."""
     params = dataclasses.replace(params or rail_damper(), x0=0.0)
-    nx = model.n_states
-    xi, s = X[:, :nx], X[:, nx:].reshape(X.shape[0], 3, N_DAMPERS).transpose(1, 0, 2)
+    nx, m = model.n_states, 3 * N_DAMPERS
+    xi, s = X[:, :nx], X[:, X.shape[1] - m:].reshape(X.shape[0], 3, N_DAMPERS).transpose(1, 0, 2)
     return -rhs_and_force(s, xi @ model.damper_displacement_map().T, xi @ model.damper_velocity_map().T, s[2],
                           params, eps)[1]

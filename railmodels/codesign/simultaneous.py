@@ -8,12 +8,18 @@ linearly, so the state matrix and the acceleration outputs are affine in ``p``:
     \frac{∂C_y}{∂θ_i}
 
 (exact; the derivatives come from the model). With ``r = C_y(p) ξ + D_y F_s + e(t)`` the integrand is
-``rᵀ W r`` (index 4.2a/4.1a), where the slot force is
+``rᵀ W(t) r`` (index 4.2a/4.1a or the comfort index; ``W(t) = W`` without a warmup, else the row windows of
+:meth:`~railmodels.codesign.cases.StudyConfig.row_windows`), where the slot force is
 
 * **active (S1, P1, G1)**: ``F_s = u`` (the control), ``ξ' = A(p) ξ + B u + d(t)``;
 * **semi-active linear damper (S2, P2, G2)**: ``F_s = −c ∘ (R ξ)`` with damping coefficients ``c(t) ∈
   [c_min, c_max]`` as the controls and ``R`` the relative velocity across each slot, so
   ``ξ' = A(p) ξ − B (c ∘ R ξ) + d(t)`` — bilinear in ``(c, ξ)`` and in ``(p, ξ)``.
+
+For the comfort index ``ξ`` is the vehicle state with the ``W_d`` filter states appended and ``A, C_y, B,
+D_y, d, e`` are the augmented ones of :func:`~railmodels.analysis.indices.index_system`: the filter rows
+``B_f C_s(p)`` of ``A`` are affine in ``p`` too, and ``∂A/∂θ, ∂C_y/∂θ`` include them, so the NLP is the LQ
+problem's with the plant free, exactly.
 
 Analytic Jacobians of ``f`` and gradients of the integrand are given to :func:`dtqp.nlp.solve_nlp`. Cases
 start from the reference plant with the trajectories of the corresponding QP case as initial guess (S4 for
@@ -30,18 +36,21 @@ import numpy as np
 import dtqp
 from dtqp.nlp import NLProblem, detect_sparsity, progress_printer, solve_nlp
 
-from ..analysis.indices import index_derivatives, thesis_index
+from ..analysis.indices import index_system, index_system_derivatives
+from ..errors import RailModelsError
 from .cases import CaseResult, PlantProblem, StudyConfig
 
 #: Semi-active damping coefficient range [N s/m] (0 … 10× the composite car's lateral secondary damper).
 DAMPER_RANGE = (0.0, 5.5e5)
 
 
-def with_sparsity(problem: NLProblem) -> NLProblem:
+def with_sparsity(problem: NLProblem, L_hess: Any = None) -> NLProblem:
     """``problem`` with the structural sparsity of its stage derivatives (:func:`dtqp.nlp.detect_sparsity`: the
     rail models' derivatives are polynomial in ``(ξ, u, p)``, the MR law's smoothed ``|·|`` analytic, so the
-    nonzeros at random stages are the structural ones)."""
-    return problem.replace(sparsity=detect_sparsity(problem))
+    nonzeros at random stages are the structural ones). ``L_hess``: the integrand Hessian to read the pattern
+    from when ``problem.L_hess`` is zero on part of the horizon (a warmup window)."""
+    probe = problem if L_hess is None else problem.replace(L_hess=L_hess)
+    return problem.replace(sparsity=detect_sparsity(probe))
 
 
 def default_nlp_method() -> str:
@@ -72,18 +81,26 @@ class SimultaneousProblem:
         model = self.lq.model
         self.theta_ref = np.asarray(theta_ref, dtype=float)
         th = self.lq.theta_dict(self.theta_ref)
-        ss = model.state_space(th)
-        ders = model.derivatives(th)
-        index = thesis_index(model, cfg.index_name, th)
-        data = index.stacked()
-        dindex = index_derivatives(model, index, th)
-        self.B, self.D, self.W = ss.B, data.D, data.W
+        system = index_system(model, cfg.index_name, th)
+        ders = index_system_derivatives(model, cfg.index_name, th)
+        data = system.data
+        for n in self.plant:
+            if any(np.any(a) for a in (ders[n].B, ders[n].E_w, ders[n].E_wd, ders[n].data.D, ders[n].data.F,
+                                         ders[n].data.F_d)):
+                raise RailModelsError(f"plant variable {n!r} must enter the model through A and the output rows C "
+                                      f"only (the NLP takes A(p), C(p) affine in p); got a plant-dependent B, D, "
+                                      f"E_w or F")
+        self.B, self.D, self.W = system.B, data.D, data.W
         self.F, self.Fd = data.F, data.F_d
         self.dA = np.stack([ders[n].A * s for n, s in zip(self.plant, self.theta_ref)])        # per unit p
-        self.dC = np.stack([dindex[n][0] * s for n, s in zip(self.plant, self.theta_ref)])
-        self.A0 = ss.A - np.tensordot(np.ones(len(self.plant)), self.dA, 1)
+        self.dC = np.stack([ders[n].data.C * s for n, s in zip(self.plant, self.theta_ref)])
+        self.A0 = system.A - np.tensordot(np.ones(len(self.plant)), self.dA, 1)
         self.C0 = data.C - np.tensordot(np.ones(len(self.plant)), self.dC, 1)
-        self.R = model.damper_velocity_map()
+        R = model.damper_velocity_map()                      # the filter states (if any) have no velocity part
+        self.R = np.hstack([R, np.zeros((R.shape[0], system.n_filter))])
+        self._disturbance = self.lq.disturbance_of(system)
+        force = system.force_rows.astype(float)
+        self._W_force, self._W_path = self.W * np.outer(force, force), self.W * np.outer(1 - force, 1 - force)
         self._cache: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
         self.p_bounds = (np.full(len(self.plant), bounds[0]) / self.theta_ref,
                          np.full(len(self.plant), bounds[1]) / self.theta_ref)
@@ -101,7 +118,7 @@ class SimultaneousProblem:
         hit = self._cache.get(key)
         if hit is None:
             w, wd = self.lq.model.disturbance(self.lq.track, t)
-            hit = self._cache[key] = (self.lq.disturbance(t)[:, :, 0], w @ self.F.T + wd @ self.Fd.T)
+            hit = self._cache[key] = (self._disturbance(t)[:, :, 0], w @ self.F.T + wd @ self.Fd.T)
             if len(self._cache) > 8:
                 self._cache.pop(next(iter(self._cache)))
         return hit
@@ -141,13 +158,37 @@ class SimultaneousProblem:
         return (np.zeros((n, nx, nx)), Hxu, np.zeros((n, nu, nu)), Hxp, np.zeros((n, nu, n_p)),
                 np.zeros((n, n_p, n_p)))
 
+    # -- integrand rᵀ W(t) r: _L, _L_grad, _L_hess for a constant weight W; with a warmup, the window w(t) times
+    # their value for the index rows plus their value for the slot-force rows (L is linear in W) -----------
+    def _windowed(self, part, t, X, U, P):
+        if not self.cfg.warmup:
+            return part(t, X, U, P, self.W)
+        w = self.cfg.objective_window(t)
+        path, force = part(t, X, U, P, self._W_path), part(t, X, U, P, self._W_force)
+        if isinstance(path, np.ndarray):
+            return w * path + force
+        return tuple(w.reshape(-1, *(1,) * (a.ndim - 1)) * a + b for a, b in zip(path, force))
+
+    def L(self, t, X, U, P):
+        return self._windowed(self._L, t, X, U, P)
+
+    def L_grad(self, t, X, U, P):
+        return self._windowed(self._L_grad, t, X, U, P)
+
     def L_hess(self, t, X, U, P):
+        return self._windowed(self._L_hess, t, X, U, P)
+
+    def _structural_L_hess(self, t, X, U, P):
+        """The Hessian blocks without the window (the pattern :func:`with_sparsity` reads)."""
+        return self._L_hess(t, X, U, P, self.W)
+
+    def _L_hess(self, t, X, U, P, W):
         """Blocks of ``∇² rᵀ W r = 2 J_rᵀ W J_r + 2 Σ_y (W r)_y ∇² r_y`` over ``(ξ, u, p)``: ``J_r = [C(p) + D ∂F_s/∂ξ,
         D ∂F_s/∂u, ∂C/∂p ξ]``, and ``r`` is bilinear in ``(ξ, p)`` and, for dampers, in ``(ξ, c)``."""
         n, (nx, nu), n_p = t.size, self.B.shape, len(self.plant)
         C = self._C(P)
         r = X @ C.T + self._force(X, U) @ self.D.T + self._e(t)
-        g = 2 * r @ self.W
+        g = 2 * r @ W
         Jp = np.einsum("iyj,nj->nyi", self.dC, X)
         if self.device == "active":
             Jx = np.broadcast_to(C, (n, *C.shape))
@@ -156,7 +197,7 @@ class SimultaneousProblem:
             Jx = C[None] - np.matmul(self.D[None] * U[:, None, :], self.R[None])
             Ju = -self.D[None] * (X @ self.R.T)[:, None, :]
         J = np.concatenate([Jx, Ju, Jp], axis=2)
-        M = 2 * np.matmul(np.swapaxes(J, 1, 2), np.matmul(self.W, J))
+        M = 2 * np.matmul(np.swapaxes(J, 1, 2), np.matmul(W, J))
         x, u = slice(0, nx), slice(nx, nx + nu)
         pp = slice(nx + nu, nx + nu + n_p)
         Hxp = M[:, x, pp] + np.einsum("ny,iyj->nji", g, self.dC)
@@ -165,13 +206,13 @@ class SimultaneousProblem:
             Hxu = Hxu - np.swapaxes((g @ self.D)[:, :, None] * self.R[None], 1, 2)
         return M[:, x, x], Hxu, M[:, u, u], Hxp, M[:, u, pp], M[:, pp, pp]
 
-    def L(self, t, X, U, P):
+    def _L(self, t, X, U, P, W):
         r = X @ self._C(P).T + self._force(X, U) @ self.D.T + self._e(t)
-        return np.einsum("ni,ij,nj->n", r, self.W, r)
+        return np.einsum("ni,ij,nj->n", r, W, r)
 
-    def L_grad(self, t, X, U, P):
+    def _L_grad(self, t, X, U, P, W):
         r = X @ self._C(P).T + self._force(X, U) @ self.D.T + self._e(t)
-        g = 2 * r @ self.W                                   # dL/dr (n, ny)
+        g = 2 * r @ W                                        # dL/dr (n, ny)
         gF = g @ self.D                                      # dL/dF_s (n, 4)
         Lx = g @ self._C(P)
         if self.device == "active":
@@ -193,7 +234,7 @@ class SimultaneousProblem:
         return with_sparsity(NLProblem(0.0, self.cfg.horizon, self.f, nx, nu, len(self.plant), jac=self.jac,
                                        L=self.L, L_grad=self.L_grad, hess=self.hess, L_hess=self.L_hess,
                                        bounds=bounds, equality=equality,
-                                       name=f"{self.cfg.model}-{self.device}-simultaneous"))
+                                       name=f"{self.cfg.model}-{self.device}-simultaneous"), self._structural_L_hess)
 
     def solve(self, guess: dtqp.Solution, c_ref: float | None = None, verbose: int = 0,
               max_iter: int = 500, method: str | None = None, progress: Any = None,
