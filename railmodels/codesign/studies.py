@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import sys
 import time
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from collections.abc import Sequence
 from typing import Any
 
@@ -49,7 +49,7 @@ from .cases import PRIMARY, SECONDARY, CaseResult, PlantProblem, StudyConfig, so
 from .evaluation import slot_element_forces
 from .metrics import case_metrics
 from .mr import run_mr
-from .simultaneous import SimultaneousProblem, run_simultaneous
+from .simultaneous import DAMPER_RANGE, SimultaneousProblem, default_nlp_method, run_simultaneous
 
 #: log-spaced values per plant variable of the grid stage of :func:`nested_study`
 GRID_POINTS = 3
@@ -59,6 +59,8 @@ POLISH_STARTS = 2
 POLISH_TOL = 1e-10
 #: largest real part [1/s] the stability constraint allows is ``-STABILITY_MARGIN``
 STABILITY_MARGIN = 1e-3
+#: relative-velocity floor of the damper projection, as a fraction of each slot's RMS relative velocity
+VELOCITY_FLOOR = 1e-2
 
 
 def _progress(verbose: int, text: str) -> None:
@@ -303,12 +305,57 @@ def _polish(name: str, role: str, cfg: StudyConfig, plant: Sequence[str], result
     return _better(result, again)
 
 
+@dataclass(frozen=True)
+class DamperStart:
+    """A start of the linear-damper NLP: mesh ``t (nt,)``, states ``X (nt, n_x)``, damping coefficients
+    ``U (nt, 4)`` [N s/m] (the fields :meth:`SimultaneousProblem.solve` reads from its ``guess``)."""
+
+    t: NDArray
+    X: NDArray
+    U: NDArray
+
+
+def damper_start(case: SimultaneousProblem, active: dtqp.Solution, floor: float = VELOCITY_FLOOR) -> DamperStart:
+    """The damping coefficients that come closest to the active slot forces ``u`` of ``active`` (a QP solution on
+    the study mesh at the plant of ``case``), and the states they give.
+
+    Per node and slot, ``c = −u v / (v² + δ²)`` with ``v = R ξ`` the relative velocity along ``active`` (the
+    least-squares ``c`` of ``u ≈ −c v``, regularized where ``|v|`` is small: ``δ = floor × RMS(v)`` per slot),
+    clipped to :data:`DAMPER_RANGE`. The states are the TR recursion of the damped car
+    ``ξ' = (A(θ) − B diag(c) R) ξ + d(t)`` on the same mesh (from rest, or the periodic solution ``ξ(0) = ξ(T)``
+    for a periodic configuration), so the start satisfies every defect and bound of the NLP."""
+    t, v = active.t, active.X @ case.R.T
+    delta = floor * np.sqrt(np.mean(v ** 2, axis=0)) + np.finfo(float).tiny
+    C = np.clip(-active.U * v / (v ** 2 + delta ** 2), *DAMPER_RANGE)
+    A = case._A(np.ones(len(case.plant)))[None] - np.einsum("ij,nj,jk->nik", case.B, C, case.R)
+    d = case._track_terms(t)[0]
+    nx = A.shape[1]
+    eye, h = np.eye(nx), np.diff(t)
+    steps = [np.linalg.solve(eye - h[k] / 2 * A[k + 1], np.column_stack([eye + h[k] / 2 * A[k],
+                                                                         h[k] / 2 * (d[k] + d[k + 1])]))
+             for k in range(t.size - 1)]
+
+    def run(x0: NDArray) -> NDArray:
+        X = np.empty((t.size, nx))
+        X[0] = x0
+        for k, S in enumerate(steps):
+            X[k + 1] = S[:, :nx] @ X[k] + S[:, nx]
+        return X
+
+    x0 = np.zeros(nx)
+    if case.cfg.initial == "periodic":  # x_N = Φ x_0 + r; the periodic start solves (I − Φ) x_0 = r
+        Phi = np.linalg.multi_dot([S[:, :nx] for S in reversed(steps)]) if len(steps) > 1 else steps[0][:, :nx]
+        x0 = np.linalg.solve(eye - Phi, run(x0)[-1])
+    return DamperStart(t.copy(), run(x0), C)
+
+
 def _solve_nlp_case(name: str, role: str, cfg: StudyConfig, plant: Sequence[str], theta_start: NDArray,
                     passive: PlantProblem, active: PlantProblem, nested: CaseResult | None,
                     verbose: int) -> CaseResult:
     """One NLP case from ``theta_start`` (its scale and start): S1 simultaneous from the certified QP solution
-    at that plant, the linear-damper case from the passive car there, the MR case from its own feasible
-    constant-voltage trajectory."""
+    at that plant, the linear-damper case with trust-constr from the damping coefficients projected from those
+    active forces (:func:`damper_start`) and with IPOPT from the passive car there, the MR case from its own
+    feasible constant-voltage trajectory."""
     if role == "mr":
         return run_mr(name, cfg, plant, theta_start, verbose=int(verbose >= 2))
     at_nested = nested is not None and np.allclose(list(nested.plant.values()), theta_start, rtol=1e-12)
@@ -316,8 +363,13 @@ def _solve_nlp_case(name: str, role: str, cfg: StudyConfig, plant: Sequence[str]
         guess = nested.solution if at_nested else solve_qp_case("olc", active, theta_start, cfg).solution
         case = SimultaneousProblem(cfg, plant, theta_start, cfg.plant_box(plant), "active")
         return run_simultaneous(name, case, guess, verbose=int(verbose >= 2))
-    guess = solve_qp_case("passive", passive, theta_start, cfg).solution
     case = SimultaneousProblem(cfg, plant, theta_start, cfg.plant_box(plant), "damper")
+    if (cfg.nlp_solver or default_nlp_method()) == "trust-constr":
+        forces = nested.solution if at_nested else solve_qp_case("olc", active, theta_start, cfg).solution
+        return run_simultaneous(name, case, damper_start(case, forces), verbose=int(verbose >= 2))
+    # IPOPT: from the passive car (the projected start saves IPOPT iterations from the reference plant and costs
+    # as many from the nested optimum's: benchmarks/README.md)
+    guess = solve_qp_case("passive", passive, theta_start, cfg).solution
     suspension = case.lq.model.vehicle.suspension
     c_ref = suspension.c_sy if cfg.model == "17dof" else suspension.c_py
     return run_simultaneous(name, case, guess, c_ref=c_ref, verbose=int(verbose >= 2))
