@@ -91,7 +91,10 @@ class OptimizerRun:
 
 
 class _Scaled:
-    """The transcription's functions in scaled variables ``z̃`` (``z = D z̃ + s``, defect rows ``E ζ``)."""
+    """The transcription's functions in scaled variables ``z̃`` (``z = D z̃ + s``, defect rows ``E ζ``), with every
+    linear row ``a z (= or ≤) b`` divided by ``max(|b|, ‖a D‖_∞)`` (factors ``r_eq``, ``r_in``; 1 for an empty
+    row), so that the optimizer's constraint values and bound relaxations are relative to the row's own size
+    (a stroke bound of a few millimetres is otherwise within IPOPT's absolute ``bound_relax_factor``)."""
 
     def __init__(self, tr: NLPTranscription, scaling: Scaling | None, objective_scale: float = 1.0) -> None:
         self.tr, self.sigma = tr, float(objective_scale)
@@ -102,8 +105,8 @@ class _Scaled:
             self.d, self.s = scaling.variable_scale(lay)
         self.e = np.tile(1.0 / self.d[lay.x[0]], tr.t.size - 1)
         self.D, self.E = sp.diags(self.d, format="csr"), sp.diags(self.e, format="csr")
-        self.Aeq, self.beq = (tr.Aeq @ self.D).tocsr(), tr.beq - tr.Aeq @ self.s
-        self.Aineq, self.bineq = (tr.Aineq @ self.D).tocsr(), tr.bineq - tr.Aineq @ self.s
+        self.Aeq, self.beq, self.r_eq = _row_scaled((tr.Aeq @ self.D).tocsr(), tr.beq - tr.Aeq @ self.s)
+        self.Aineq, self.bineq, self.r_in = _row_scaled((tr.Aineq @ self.D).tocsr(), tr.bineq - tr.Aineq @ self.s)
         self.lb, self.ub = (tr.lb - self.s) / self.d, (tr.ub - self.s) / self.d
 
     def z(self, zt: NDArray) -> NDArray:
@@ -137,6 +140,13 @@ class _Scaled:
 
     def defects_hessian(self, zt, v):
         return self.tr.hessian.matrix(self.hessian_values(zt, 0.0, v))
+
+
+def _row_scaled(A: sp.csr_matrix, b: NDArray) -> tuple[sp.csr_matrix, NDArray, NDArray]:
+    """``(R A, R b, r)`` with ``r_i = 1 / max(|b_i|, ‖A_i‖_∞)`` (1 where both are zero)."""
+    size = np.maximum(np.abs(b), abs(A).max(axis=1).toarray().ravel() if A.shape[0] else np.zeros(0))
+    r = np.where(size > 0, 1.0 / np.where(size > 0, size, 1.0), 1.0)
+    return (sp.diags(r) @ A).tocsr(), r * b, r
 
 
 def solve_nlp(problem: NLProblem, nt: int | None = 100, defects: str = "TR",
@@ -232,7 +242,8 @@ def solve_nlp(problem: NLProblem, nt: int | None = 100, defects: str = "TR",
                     f"({certificate.summary().split(' (tol')[0]}): tighten options['tol'] or check the scaling")
     z = sc.z(zt)
     sigma = sc.sigma
-    multipliers = _multipliers(tr, sc.e * y_def / sigma, y_eq / sigma, y_in / sigma, mu / (sigma * sc.d))
+    multipliers = _multipliers(tr, sc.e * y_def / sigma, sc.r_eq * y_eq / sigma, sc.r_in * y_in / sigma,
+                               mu / (sigma * sc.d))
     U, X, P, Um = tr.layout.unpack(z)
     timings["total"] = time.perf_counter() - start
     sol = Solution(status, tr.objective(z), tr.t.copy(), X, U, P, Um, multipliers, certificate, timings, name,

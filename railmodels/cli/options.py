@@ -47,6 +47,12 @@ def add_study_options(p: argparse.ArgumentParser, nlp: bool = True) -> None:
     p.add_argument("--force-bound-factor", type=number(0.0, open_low=True), default=None,
                    help="bound the actuators by this factor times the passive reference's peak slot force "
                         "(the tables' default is 1; the study's is unbounded)")
+    p.add_argument("--stroke-bound", type=number(0.0, open_low=True), default=None,
+                   help="slot stroke limit [m]: the relative displacement across every actuator or damper slot "
+                        "of the controlled cases (default none; see --stroke-bound-factor)")
+    p.add_argument("--stroke-bound-factor", type=number(0.0, open_low=True), default=None,
+                   help="bound the slot strokes by this factor times the passive reference's peak slot stroke "
+                        "(the thesis' state bounds from the passive simulation; default none)")
     p.add_argument("--initial", choices=INITIAL_CONDITIONS, default=None,
                    help="'periodic': the periodic steady state x(0) = x(T) over --periods track periods (default "
                         "on the periodic track); 'rest': from rest over --horizon (the thesis' start, with its "
@@ -83,6 +89,13 @@ def _force_bound_factor(args: argparse.Namespace) -> float | None:
     return args.force_bound_factor if args.force_bound_factor is not None else getattr(args, "default_factor", None)
 
 
+def _stroke_bound_factor(args: argparse.Namespace) -> float | None:
+    """``--stroke-bound-factor``, which must not come with ``--stroke-bound``."""
+    if args.stroke_bound is not None and args.stroke_bound_factor is not None:
+        raise RailModelsError("--stroke-bound-factor must not be given with --stroke-bound")
+    return args.stroke_bound_factor
+
+
 def config_from_args(args: argparse.Namespace, model: str = "17dof") -> StudyConfig:
     """The :class:`StudyConfig` of ``model`` the options describe (``--quick`` fills in the mesh and, from rest,
     the horizon not given)."""
@@ -95,7 +108,8 @@ def config_from_args(args: argparse.Namespace, model: str = "17dof") -> StudyCon
     common = {"model": model, "speed": args.speed, "track": args.track, "nt": nt, "solver": args.solver,
               "force_bound": args.force_bound, "nlp_solver": nlp_solver or default_nlp_method(),
               "bounds": args.bounds, "min_critical_speed": args.min_critical_speed,
-              "force_bound_factor": _force_bound_factor(args), "index": args.index, "warmup": args.warmup}
+              "force_bound_factor": _force_bound_factor(args), "stroke_bound": args.stroke_bound,
+              "stroke_bound_factor": _stroke_bound_factor(args), "index": args.index, "warmup": args.warmup}
     if initial == "periodic":
         if args.horizon is not None:
             raise RailModelsError(f"--horizon must not be given with --initial periodic, whose horizon is --periods "
@@ -147,8 +161,9 @@ def study_data(cfg: StudyConfig, cases: dict[str, CaseResult], prefix: str, tota
             "vehicle": cfg.vehicle_model("active").vehicle.name, "speed": cfg.v, "track": cfg.track,
             "horizon": cfg.horizon, "warmup": cfg.warmup, "initial": cfg.initial,
             "mesh": {"nt": cfg.nt, "kind": "ED", "defects": "TR", "quadrature": "CTR"},
-            "force_bound": cfg.force_bound, "bounds": cfg.bounds, "min_critical_speed": cfg.min_critical_speed,
-            "index": {"name": cfg.index_name,
+            "force_bound": cfg.force_bound, "stroke_bound": cfg.stroke_bound,
+            "stroke_bound_factor": cfg.stroke_bound_factor, "bounds": cfg.bounds,
+            "min_critical_speed": cfg.min_critical_speed, "index": {"name": cfg.index_name,
                       "weights": dict(zip(system.row_names, map(float, np.diag(system.data.W))))},
             "orderings": check_orderings(cases), "improvement": improvement,
             "total_time": total_time}

@@ -17,6 +17,11 @@ static wheel load ``Q_0``), from the limits of :class:`PhysicalLimits`:
   ``X = M / (2b Q_0)`` must not exceed ``X_max``, so ``k_sx ≤ X_max 2b Q_0 R / (2 d_s² l)``; lower: the thesis'
   ``1e5`` N/m (longitudinal forces are assumed carried by traction rods, so no stiffness is needed for them).
 
+Stroke bounds (the thesis' state bounds "based on simulations of the passive system"): the relative displacement
+``x_s = P_s ξ`` across every slot (actuator or damper stroke, :meth:`LateralModel.damper_displacement_map`) is
+held within ``|x_s| ≤ s_max`` at every node by two linear path inequalities, :func:`stroke_constraints`; the
+study derives ``s_max`` as a factor times the largest stroke of the passive reference car on the study mesh.
+
 The limits' provenance follows ``rail-params.md``: [R] recalled engineering practice, [A] an assumption; each
 is a field of :class:`PhysicalLimits` so that a study can use its own.
 """
@@ -30,7 +35,8 @@ import numpy as np
 from ..errors import RailModelsError
 from ..vehicle.parameters import STANDARD_GRAVITY, Vehicle
 
-__all__ = ["BOUND_SETS", "STIFFNESS_BOUNDS", "PhysicalLimits", "physical_bounds", "plant_bounds"]
+__all__ = ["BOUND_SETS", "STIFFNESS_BOUNDS", "PhysicalLimits", "physical_bounds", "plant_bounds", "slot_strokes",
+           "stroke_constraints"]
 
 BOUND_SETS = ("thesis", "physical")
 #: Plant bounds [N/m] of the thesis (its optima sit at about 1e8, its upper bound).
@@ -84,3 +90,30 @@ def plant_bounds(bounds: str, vehicle: Vehicle, plant: Sequence[str]) -> tuple[n
         raise RailModelsError(f"bounds='physical' is derived for the secondary plant {', '.join(table)}; got plant "
                               f"variables {missing} (use bounds='thesis')")
     return np.array([table[p][0] for p in plant]), np.array([table[p][1] for p in plant])
+
+
+def stroke_constraints(stroke_map: np.ndarray, n_states: int, bound: float) -> list[dict]:
+    """The linear path inequalities ``±S ξ ≤ s_max`` of an LQ or NLP problem with ``n_states`` states whose first
+    ``stroke_map.shape[1]`` are the vehicle's (``S`` = ``stroke_map`` padded with zero columns for the states after
+    them, e.g. filter or damper states), in the problem-file form of :class:`dtqp.LQProblem`.
+
+    Parameters
+    ----------
+    stroke_map : ``(n_slots, n_vehicle_states)`` slot strokes ``x_s = P_s ξ`` [m]
+        (:meth:`~railmodels.vehicle.model.LateralModel.damper_displacement_map`).
+    n_states : states of the problem (``≥ n_vehicle_states``).
+    bound : ``s_max`` [m], positive.
+    """
+    if not (np.isfinite(bound) and bound > 0):
+        raise RailModelsError(f"the stroke bound must be a positive length [m]; got {bound!r}")
+    m, nv = stroke_map.shape
+    if n_states < nv:
+        raise RailModelsError(f"n_states must be at least the {nv} vehicle states of the stroke map; got {n_states}")
+    S = np.hstack([stroke_map, np.zeros((m, n_states - nv))])
+    b = np.full((m, 1), float(bound))
+    return [{"terms": [{"var": "x", "coef": S}], "b": b}, {"terms": [{"var": "x", "coef": -S}], "b": b}]
+
+
+def slot_strokes(stroke_map: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """``(nt, n_slots)`` strokes [m] along states ``X (nt, ≥ n_vehicle_states)`` (the vehicle's states first)."""
+    return X[:, :stroke_map.shape[1]] @ stroke_map.T

@@ -36,7 +36,7 @@ from ..errors import RailModelsError
 from ..excitation.track import PeriodicTrack, random_track
 from ..vehicle.catalog import STUDY_SPEED
 from ..vehicle.model import LateralModel, bogie_7dof, car_17dof
-from .bounds import BOUND_SETS, plant_bounds
+from .bounds import BOUND_SETS, plant_bounds, stroke_constraints
 
 SECONDARY = ("k_sx", "k_sy", "k_sz")
 PRIMARY = ("k_px", "k_py")
@@ -70,6 +70,11 @@ class StudyConfig:
     force_bound_factor : when given (and ``force_bound`` is not), the actuators of the active cases are bounded
         by this factor times the peak force of the slot elements (spring and damper) of the passive reference car
         on the study mesh — the thesis' bounds "based on simulations of the passive system".
+    stroke_bound : slot stroke limit [m]: the relative displacement across every slot of the controlled cases stays
+        within ``±stroke_bound`` at every node (``None``: free; :func:`~railmodels.codesign.bounds.stroke_constraints`).
+    stroke_bound_factor : when given (and ``stroke_bound`` is not), the stroke bound is this factor times the
+        largest slot stroke of the passive reference car on the study mesh — the thesis' state bounds "based on
+        simulations of the passive system".
     min_critical_speed : when given [m/s], nested co-design keeps the designed plant stable with its actuators
         off at this speed: largest real part of its oscillatory eigenvalues ``≤ −STABILITY_MARGIN``.
     initial : ``"rest"`` — the vehicle at rest in the track frame at ``t = 0``, ``ξ(0) = 0`` (the thesis' start,
@@ -97,6 +102,8 @@ class StudyConfig:
     bounds: str = "thesis"
     min_critical_speed: float | None = None
     force_bound_factor: float | None = None
+    stroke_bound: float | None = None
+    stroke_bound_factor: float | None = None
     index: str = "thesis"
     warmup: float = 0.0
 
@@ -111,6 +118,11 @@ class StudyConfig:
         if self.force_bound_factor is not None and not (np.isfinite(self.force_bound_factor)
                                                          and self.force_bound_factor > 0):
             raise RailModelsError(f"force_bound_factor must be positive; got {self.force_bound_factor!r}")
+        for name in ("stroke_bound", "stroke_bound_factor"):
+            value = getattr(self, name)
+            if value is not None and not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
+                raise RailModelsError(f"{name} must be positive{' [m]' if name == 'stroke_bound' else ''}; got "
+                                      f"{value!r}")
         if self.bounds not in BOUND_SETS:
             raise RailModelsError(f"bounds must be one of {', '.join(BOUND_SETS)}; got {self.bounds!r}")
         if self.min_critical_speed is not None and not (np.isfinite(self.min_critical_speed)
@@ -210,6 +222,7 @@ class StudyConfig:
                 "nt": self.nt, "force_bound": self.force_bound, "defects": "TR", "quadrature": "CTR",
                 "nlp_solver": self.nlp_solver, "initial": self.initial, "bounds": self.bounds,
                 "min_critical_speed": self.min_critical_speed, "force_bound_factor": self.force_bound_factor,
+                "stroke_bound": self.stroke_bound, "stroke_bound_factor": self.stroke_bound_factor,
                 "index": self.index_name, "warmup": self.warmup}
 
 
@@ -307,9 +320,11 @@ class PlantProblem:
         if nu and self.cfg.force_bound is not None:
             fb = float(self.cfg.force_bound)
             bounds.append(("u", [-fb] * nu, [fb] * nu))
+        inequality = stroke_constraints(self.model.damper_displacement_map(), nx, self.cfg.stroke_bound) \
+            if nu and self.cfg.stroke_bound is not None else []
         problem = dtqp.LQProblem(0.0, self.cfg.horizon, A=system.A, B=system.B if nu else None,
                                  d=self.disturbance_of(system), n_states=nx, n_controls=nu, lagrange=lagrange,
-                                 bounds=bounds, equality=equality,
+                                 bounds=bounds, equality=equality, inequality=inequality,
                                  name=f"{self.cfg.model}-{'active' if nu else 'passive'}")
         derivatives = []
         for name in self.plant:

@@ -14,6 +14,8 @@ For a case solved on the study mesh ``t_0 .. t_N`` (outputs along its optimal tr
   period when the study is a periodic steady state);
 * ``force_bound`` [N] and ``force_bound_active`` (per actuator, the fraction of mesh nodes at the bound) when the
   actuators are bounded;
+* ``peak_stroke`` [m] of each slot (the relative displacement across it); ``stroke_bound`` [m] and
+  ``stroke_bound_active`` (per slot, the fraction of mesh nodes at the bound) when the strokes are bounded;
 * ``peak_force`` [N] and ``rms_power`` [W] of each slot force ``F_s`` (actuator, semi-active or MR damper),
   the power ``F_s · v`` with ``v = R ξ`` the relative velocity across the slot;
 * ``peak_secondary_deflection`` [m] — the largest secondary lateral spring deflection (17-DOF car);
@@ -34,6 +36,7 @@ from scipy.integrate import trapezoid
 
 from ..analysis.comfort import sperling_lateral, weighted_rms_lateral
 from ..analysis.stability import critical_speed, min_damping_ratio
+from .bounds import slot_strokes
 from .cases import CaseResult, PlantProblem, StudyConfig
 from .evaluation import case_device, case_outputs, index_rows, slot_forces
 
@@ -102,6 +105,12 @@ def case_metrics(cfg: StudyConfig, name: str, case: CaseResult) -> dict[str, Any
             at_bound = np.abs(forces) >= cfg.force_bound * (1 - 1e-6)
             metrics["force_bound"] = cfg.force_bound
             metrics["force_bound_active"] = dict(zip(slots, map(float, np.mean(at_bound, axis=0))))
+        strokes = slot_strokes(lq.model.damper_displacement_map(), sol.X[keep])
+        metrics["peak_stroke"] = dict(zip(slots, map(float, np.max(np.abs(strokes), axis=0))))
+        if cfg.stroke_bound is not None:
+            at_bound = np.abs(strokes) >= cfg.stroke_bound * (1 - 1e-6)
+            metrics["stroke_bound"] = cfg.stroke_bound
+            metrics["stroke_bound_active"] = dict(zip(slots, map(float, np.mean(at_bound, axis=0))))
     if deflections:
         metrics["peak_secondary_deflection"] = float(max(np.max(np.abs(outputs[d][keep])) for d in deflections))
     model, plant = _passive_equivalent(cfg, device, case, forces, velocity, keep)

@@ -293,7 +293,8 @@ class MRProblem(SimultaneousProblem):
         bounds += [("p", self.p_bounds[0], self.p_bounds[1]), ("u", [0.0] * m, [self.v_max] * m)]
         return with_sparsity(NLProblem(0.0, self.cfg.horizon, self.f, N, m, len(self.plant), jac=self.jac,
                                        L=self.L, L_grad=self.L_grad, hess=self.hess, L_hess=self.L_hess,
-                                       bounds=bounds, equality=equality, name=f"{self.cfg.model}-mr-simultaneous"),
+                                       bounds=bounds, equality=equality, inequality=self.stroke_rows(N),
+                                       name=f"{self.cfg.model}-mr-simultaneous"),
                              self._structural_L_hess)
 
     # -- simulation ----------------------------------------------------------------------------------

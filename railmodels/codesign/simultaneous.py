@@ -38,6 +38,7 @@ from dtqp.nlp import NLProblem, detect_sparsity, progress_printer, solve_nlp
 
 from ..analysis.indices import index_system, index_system_derivatives
 from ..errors import RailModelsError
+from .bounds import stroke_constraints
 from .cases import CaseResult, PlantProblem, StudyConfig
 
 #: Semi-active damping coefficient range [N s/m] (0 … 10× the composite car's lateral secondary damper).
@@ -233,8 +234,15 @@ class SimultaneousProblem:
             bounds.append(("u", [-self.cfg.force_bound] * nu, [self.cfg.force_bound] * nu))
         return with_sparsity(NLProblem(0.0, self.cfg.horizon, self.f, nx, nu, len(self.plant), jac=self.jac,
                                        L=self.L, L_grad=self.L_grad, hess=self.hess, L_hess=self.L_hess,
-                                       bounds=bounds, equality=equality,
+                                       bounds=bounds, equality=equality, inequality=self.stroke_rows(nx),
                                        name=f"{self.cfg.model}-{self.device}-simultaneous"), self._structural_L_hess)
+
+    def stroke_rows(self, n_states: int) -> list[dict]:
+        """The slot-stroke inequalities of ``cfg.stroke_bound`` for a problem with ``n_states`` states, the vehicle's
+        first (none without a stroke bound)."""
+        if self.cfg.stroke_bound is None:
+            return []
+        return stroke_constraints(self.lq.model.damper_displacement_map(), n_states, self.cfg.stroke_bound)
 
     def solve(self, guess: dtqp.Solution, c_ref: float | None = None, verbose: int = 0,
               max_iter: int = 500, method: str | None = None, progress: Any = None,

@@ -46,6 +46,7 @@ import dtqp
 from ..vehicle.catalog import THESIS_REFERENCE_SECONDARY
 from ..analysis.stability import max_real_part
 from .cases import PRIMARY, SECONDARY, CaseResult, PlantProblem, StudyConfig, solve_qp_case
+from .bounds import slot_strokes
 from .evaluation import slot_element_forces
 from .metrics import case_metrics
 from .mr import run_mr
@@ -224,7 +225,8 @@ def plant_study(cfg: StudyConfig, plant: Sequence[str], theta_ref: Sequence[floa
     if metrics:
         for name, case in cases.items():
             if case.solution is not None and case.status in ("optimal", "optimal_inaccurate"):
-                bounded = replace(cfg, force_bound=case.extra.get("force_bound", cfg.force_bound))
+                bounded = replace(cfg, force_bound=case.extra.get("force_bound", cfg.force_bound),
+                                  stroke_bound=case.extra.get("stroke_bound", cfg.stroke_bound))
                 case.extra["metrics"] = case_metrics(bounded, name, case)
     return cases
 
@@ -234,7 +236,8 @@ def _plant_cases(cfg: StudyConfig, plant: Sequence[str], theta_ref: Sequence[flo
     cases: dict[str, CaseResult] = {}
     passive = PlantProblem(cfg, "passive", plant)
     derive_bound = cfg.force_bound_factor is not None and cfg.force_bound is None
-    if "passive" in labels or derive_bound:
+    derive_stroke = cfg.stroke_bound_factor is not None and cfg.stroke_bound is None
+    if "passive" in labels or derive_bound or derive_stroke:
         reference = solve_qp_case(labels.get("passive", "passive"), passive, theta_ref, cfg)
     if "passive" in labels:
         cases[labels["passive"]] = reference
@@ -244,6 +247,11 @@ def _plant_cases(cfg: StudyConfig, plant: Sequence[str], theta_ref: Sequence[flo
         cfg = replace(cfg, force_bound=cfg.force_bound_factor * peak)
         _progress(verbose, f"actuator force bound {cfg.force_bound:.4g} N = {cfg.force_bound_factor:g} x the passive "
                            f"reference's peak slot-element force")
+    if derive_stroke:
+        peak = float(np.max(np.abs(slot_strokes(passive.model.damper_displacement_map(), reference.solution.X))))
+        cfg = replace(cfg, stroke_bound=cfg.stroke_bound_factor * peak)
+        _progress(verbose, f"slot stroke bound {cfg.stroke_bound:.4g} m = {cfg.stroke_bound_factor:g} x the passive "
+                           f"reference's peak slot stroke")
     active = PlantProblem(cfg, "active", plant)
     olc = solve_qp_case(labels.get("olc", "olc"), active, theta_ref, cfg)
     if "olc" in labels:
@@ -258,7 +266,7 @@ def _plant_cases(cfg: StudyConfig, plant: Sequence[str], theta_ref: Sequence[flo
                                                              f"outside the {cfg.bounds} plant box"}
         _progress(verbose, f"{nested.name}: {nested.objective:.6e} ({nested.extra['inner_solves']} certified QPs)")
     if not nlp:
-        return _with_force_bound(cases, cfg)
+        return _with_bounds(cases, cfg)
     nlp_roles = [role for role in ("simultaneous", "damper", "mr") if role in labels]
     for role in nlp_roles:
         name = labels[role]
@@ -276,15 +284,18 @@ def _plant_cases(cfg: StudyConfig, plant: Sequence[str], theta_ref: Sequence[flo
         cases[name] = best
     if nested is not None:
         _reconcile(cfg, active, cases, labels["nested"], [labels[r] for r in nlp_roles], verbose)
-    return _with_force_bound(cases, cfg)
+    return _with_bounds(cases, cfg)
 
 
-def _with_force_bound(cases: dict[str, CaseResult], cfg: StudyConfig) -> dict[str, CaseResult]:
-    """Record the actuator force bound the active cases were solved with."""
-    if cfg.force_bound is not None:
-        for case in cases.values():
-            if case.extra.get("device") == "active":
-                case.extra["force_bound"] = cfg.force_bound
+def _with_bounds(cases: dict[str, CaseResult], cfg: StudyConfig) -> dict[str, CaseResult]:
+    """Record the actuator force bound the active cases and the stroke bound the controlled cases were solved
+    with."""
+    for case in cases.values():
+        device = case.extra.get("device")
+        if cfg.force_bound is not None and device == "active":
+            case.extra["force_bound"] = cfg.force_bound
+        if cfg.stroke_bound is not None and device not in (None, "passive"):
+            case.extra["stroke_bound"] = cfg.stroke_bound
     return cases
 
 
