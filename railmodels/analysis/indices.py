@@ -32,18 +32,22 @@ F_{s,d} w'`` (accelerations are rows of the state equation, so they carry ``D`` 
 (block-diagonal ``A_f, B_f, C_f`` over the signals), and the index is output form on ``xi_a``,
 
 .. math::
-   J = \int \Big( \frac{1}{n_p} \sum_{points} a_{w,i}^2 + k_\psi^2\, \ddot\psi_w^2
-       + \rho_F \sum_{slots} F_{s,j}^2 \Big) dt,\qquad a_{w,i} = C_f \xi_{f,i},
+   J = \int \frac{1}{a_{ref}^2} \Big( \frac{1}{n_p} \sum_{points} a_{w,i}^2 + k_\psi^2\, \ddot\psi_w^2
+       + \frac{1}{M_F^2} \sum_{slots} F_{s,j}^2 \Big) dt,\qquad a_{w,i} = C_f \xi_{f,i},
 
-with the weights of :data:`COMFORT_WEIGHTS`: ``1 / n_p`` per floor point (``n_p = 3``; 1 on the bogie), so
-``J / T`` is the mean square of the W_d-weighted floor accelerations [(m/s^2)^2]; ``k_psi = 0.2 m/rad``, the
-ISO 2631-1 multiplying factor of yaw on a seat ([R]: recalled; the standard weights rotations with ``W_e``,
-here ``W_d`` serves all signals so that one filter realization does), which turns the weighted yaw
-acceleration into an equivalent lateral one; and ``rho_F = 1e-10 (m/s^2)^2/N^2`` on the slot forces
-(``damper:<slot>``: the actuator force, or the passive damper's), i.e. a force ``F`` costs as much as a
-weighted acceleration ``F / 1e5 kg`` — a car body's mass about three times over. The force term keeps the
-LQ problem strictly convex in ``u``: the filters are strictly proper, so no acceleration row reaches ``u``
-directly. ``J`` is in (m/s^2)^2 s.
+with the constants of :data:`COMFORT_WEIGHTS`: the reference acceleration ``a_ref = 0.01 m/s^2`` (1 cm/s^2, of
+the order of the perception threshold of ISO 2631-1 Annex C, [R]: recalled as a weighted peak of 0.015 m/s^2
+felt by half of alert persons), so the integrand is dimensionless and ``J / T`` [-] is the mean square of the
+W_d-weighted floor accelerations in units of ``a_ref`` (and the objective of a co-design is of order one, as
+the optimizers' tolerances expect); ``1 / n_p`` per floor point (``n_p = 3``; 1 on the bogie);
+``k_psi = 0.2 m/rad``, the ISO 2631-1 multiplying factor of yaw on a seat ([R]: recalled; the standard weights
+rotations with ``W_e``, here ``W_d`` serves all signals so that one filter realization does), which turns the
+weighted yaw acceleration into an equivalent lateral one; and the force mass ``M_F = 1e5 kg`` on the slot
+forces (``damper:<slot>``: the actuator force, or the passive damper's), i.e. a force ``F`` costs as much as a
+weighted acceleration ``F / M_F`` — a car body's mass about three times over. The weights of the rows are
+``1 / (n_p a_ref^2) [s^4/m^2]``, ``k_psi^2 / a_ref^2 = 400 s^4/rad^2`` and ``1 / (M_F a_ref)^2 = 1e-6 1/N^2``. The
+force term keeps the LQ problem strictly convex in ``u``: the filters are strictly proper, so no acceleration
+row reaches ``u`` directly. ``J`` is in s.
 
 The plant enters the augmented matrices only through ``A`` and the acceleration rows ``C_s`` (``B, E_w,
 E_{\dot w}`` and so ``D_s, F_s`` do not depend on the suspension), so the derivatives of the augmented system
@@ -65,7 +69,8 @@ from ..vehicle.outputs import OutputMap, stack_outputs
 from .comfort import wd_state_space
 
 __all__ = ["PerformanceIndex", "IndexData", "IndexSystem", "thesis_index", "index_terms", "index_derivatives",
-           "index_system", "index_system_derivatives", "COMFORT_SIGNALS", "COMFORT_WEIGHTS", "INDICES",
+           "index_system", "index_system_derivatives", "COMFORT_CONSTANTS", "COMFORT_SIGNALS", "COMFORT_WEIGHTS",
+           "INDICES",
            "THESIS_INDICES"]
 
 Array = NDArray[np.float64]
@@ -75,9 +80,14 @@ BODY_MEASURES = ("acceleration", "displacement")
 #: signals of the comfort index per model: (floor-point lateral accelerations [m/s^2], yaw acceleration [rad/s^2])
 COMFORT_SIGNALS = {"17dof": (("acc:y_floor_t1", "acc:y_floor_c", "acc:y_floor_t2"), "acc:psi_c"),
                    "7dof": (("acc:y_t1",), "acc:psi_t1")}
-#: weights of the comfort index: ``lateral`` per floor point (divided by their number) [-], ``yaw`` ``k_psi^2``
-#: [m^2/rad^2], ``force`` per slot force [(m/s^2)^2/N^2] (module docstring)
-COMFORT_WEIGHTS = {"lateral": 1.0, "yaw": 0.2 ** 2, "force": 1e-10}
+#: constants of the comfort index (module docstring): reference acceleration ``a_ref`` [m/s^2], yaw factor
+#: ``k_psi`` [m/rad], force mass ``M_F`` [kg]
+COMFORT_CONSTANTS = {"a_ref": 0.01, "k_psi": 0.2, "M_F": 1e5}
+#: row weights of the comfort index: ``lateral`` for the floor points together (each ``lateral / n_p``)
+#: [s^4/m^2], ``yaw`` [s^4/rad^2], ``force`` per slot force [1/N^2]
+COMFORT_WEIGHTS = {"lateral": 1.0 / COMFORT_CONSTANTS["a_ref"] ** 2,
+                   "yaw": (COMFORT_CONSTANTS["k_psi"] / COMFORT_CONSTANTS["a_ref"]) ** 2,
+                   "force": 1.0 / (COMFORT_CONSTANTS["M_F"] * COMFORT_CONSTANTS["a_ref"]) ** 2}
 
 
 @dataclass(frozen=True)

@@ -82,8 +82,9 @@ class StudyConfig:
         periodic track, for a horizon of whole track periods (:meth:`steady_state`).
     index : the objective: ``"thesis"`` (default; eq. 4.2a for the car, 4.1a for the bogie), ``"4.2a"`` or
         ``"4.1a"`` (the same, named; each only for its model), or ``"comfort"`` — the ``W_d``-weighted lateral
-        floor accelerations (weight 1/3 each [-]) and yaw acceleration (``(0.2 m/rad)²``) of the car body plus
-        ``1e-10 (m/s²)²/N²`` on each slot force, in (m/s²)² s (:mod:`railmodels.analysis.indices`).
+        floor accelerations (weight ``1/(3 a_ref²)`` each, ``a_ref = 0.01 m/s²``) and yaw acceleration
+        (``(0.2 m/rad / a_ref)²``) of the car body plus ``1e-6 1/N²`` on each slot force, in s
+        (:mod:`railmodels.analysis.indices`).
     warmup : start-up interval [s] left out of the objective, ``0 ≤ warmup < horizon`` (default 0), for a run
         from rest on a random track: the weights of all rows but the slot forces are zero before it (module
         docstring). It must be a node of the study mesh, ``warmup · (nt − 1) / horizon`` a whole number; with

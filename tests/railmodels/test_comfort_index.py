@@ -36,7 +36,7 @@ def test_comfort_system_blocks_and_derivatives_match_finite_differences():
     n, nf = model.n_states, system.n_filter
     assert nf == 6 * 4 and system.n_states == n + nf
     assert system.row_names[:4] == tuple(f"wd:{s}" for s in (*COMFORT_SIGNALS["17dof"][0], "acc:psi_c"))
-    np.testing.assert_array_equal(np.diag(system.data.W), [1 / 3] * 3 + [0.2 ** 2] + [1e-10] * 4)
+    np.testing.assert_allclose(np.diag(system.data.W), [1e4 / 3] * 3 + [400.0] + [1e-6] * 4, rtol=1e-12)
     np.testing.assert_array_equal(system.A[:n, :n], model.state_space(theta).A)
     assert not np.any(system.A[:n, n:]) and not np.any(system.data.D[:4]) and not np.any(system.data.F[:4])
     ders = index_system_derivatives(model, "comfort", theta)

@@ -54,7 +54,7 @@ def test_a_random_track_case_runs_over_ten_seconds_without_its_first_two():
     assert cases["S4"].objective < cases["S5"].objective
     data = study_data(cfg, cases, "S", 0.0)
     assert data["warmup"] == 2.0 and data["horizon"] == 10.0 and data["index"]["name"] == "comfort"
-    assert data["index"]["weights"]["damper:sy_t1_r"] == 1e-10
+    assert data["index"]["weights"]["damper:sy_t1_r"] == pytest.approx(1e-6, rel=1e-12)
 
 
 def test_cli_options_reach_the_configuration():
