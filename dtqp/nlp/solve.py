@@ -92,9 +92,10 @@ class OptimizerRun:
 
 class _Scaled:
     """The transcription's functions in scaled variables ``z̃`` (``z = D z̃ + s``, defect rows ``E ζ``), with every
-    linear row ``a z (= or ≤) b`` divided by ``max(|b|, ‖a D‖_∞)`` (factors ``r_eq``, ``r_in``; 1 for an empty
-    row), so that the optimizer's constraint values and bound relaxations are relative to the row's own size
-    (a stroke bound of a few millimetres is otherwise within IPOPT's absolute ``bound_relax_factor``)."""
+    linear inequality row ``a z ≤ b`` divided by ``max(|b|, ‖a D‖_∞)`` (factors ``r_in``; 1 for an empty row), so
+    that the optimizer's constraint values and bound relaxations are relative to the row's own size (a stroke
+    bound of a few millimetres is otherwise within IPOPT's absolute ``bound_relax_factor``). Equality rows are
+    held exactly by both optimizers and keep their scale (``r_eq = 1``)."""
 
     def __init__(self, tr: NLPTranscription, scaling: Scaling | None, objective_scale: float = 1.0) -> None:
         self.tr, self.sigma = tr, float(objective_scale)
@@ -105,7 +106,8 @@ class _Scaled:
             self.d, self.s = scaling.variable_scale(lay)
         self.e = np.tile(1.0 / self.d[lay.x[0]], tr.t.size - 1)
         self.D, self.E = sp.diags(self.d, format="csr"), sp.diags(self.e, format="csr")
-        self.Aeq, self.beq, self.r_eq = _row_scaled((tr.Aeq @ self.D).tocsr(), tr.beq - tr.Aeq @ self.s)
+        self.Aeq, self.beq = (tr.Aeq @ self.D).tocsr(), tr.beq - tr.Aeq @ self.s
+        self.r_eq = np.ones(self.Aeq.shape[0])
         self.Aineq, self.bineq, self.r_in = _row_scaled((tr.Aineq @ self.D).tocsr(), tr.bineq - tr.Aineq @ self.s)
         self.lb, self.ub = (tr.lb - self.s) / self.d, (tr.ub - self.s) / self.d
 
