@@ -17,13 +17,12 @@ from .cases import CaseResult, PlantProblem, StudyConfig
 from .mr import mr_slot_forces
 
 
-def case_device(name: str, case: CaseResult) -> str:
+def case_device(case: CaseResult) -> str:
     """What the slots of a case hold: ``active``, ``damper``, ``mr`` (simultaneous cases record it) or ``passive``
     (a QP case without controls)."""
     if "device" in case.extra:
         return case.extra["device"]
-    passive = name == "S5" or (case.solution is not None and case.solution.U.shape[1] == 0)
-    return "passive" if passive else "active"
+    return "passive" if case.solution is not None and case.solution.U.shape[1] == 0 else "active"
 
 
 def slot_forces(lq: PlantProblem, device: str, sol: dtqp.Solution) -> np.ndarray:
@@ -45,7 +44,7 @@ def slot_element_forces(cfg: StudyConfig, name: str, case: CaseResult) -> np.nda
 
 def case_outputs(cfg: StudyConfig, name: str, case: CaseResult, outputs: list[str]) -> dict[str, np.ndarray]:
     """Named outputs (``acc:y_c``, ``damper:sy_t1_r``, ...) along a case's optimal trajectory."""
-    device = case_device(name, case)
+    device = case_device(case)
     lq = PlantProblem(cfg, "passive" if device == "passive" else "active", list(case.plant))
     sol = case.solution
     w, wd = lq.model.disturbance(lq.track, sol.t)
@@ -62,7 +61,7 @@ def case_outputs(cfg: StudyConfig, name: str, case: CaseResult, outputs: list[st
 def index_rows(cfg: StudyConfig, name: str, case: CaseResult) -> tuple[IndexSystem, np.ndarray]:
     """The index system of a case at its plant and the rows ``r = C ξ_a + D F_s + F w + F_d w'`` (nt, n_y) of its
     objective along the case's trajectory (``J = ∫ rᵀ W(t) r dt``)."""
-    device = case_device(name, case)
+    device = case_device(case)
     lq = PlantProblem(cfg, "passive" if device == "passive" else "active", list(case.plant))
     sol = case.solution
     system = index_system(lq.model, cfg.index_name, case.plant)

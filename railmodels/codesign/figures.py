@@ -85,7 +85,7 @@ def write_study_figures(cfg: StudyConfig, cases: dict[str, CaseResult], out: Pat
     for name, c in _solved(cases):
         if not c.solution.U.size:
             continue
-        device = case_device(name, c)
+        device = case_device(c)
         if device == "mr":  # voltages on their own axis
             vax = ax.twinx() if vax is None else vax
             vax.plot(c.solution.t, c.solution.U[:, 0], "k--", label=f"{name}: v [V], slot sy_t1_r")

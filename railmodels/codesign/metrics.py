@@ -74,7 +74,7 @@ def case_metrics(cfg: StudyConfig, name: str, case: CaseResult) -> dict[str, Any
     """The measures of the module docstring for one solved case (``case.solution`` must be set)."""
     sol = case.solution
     t = sol.t
-    device = case_device(name, case)
+    device = case_device(case)
     lq = PlantProblem(cfg, "passive" if device == "passive" else "active", list(case.plant))
     system, rows = index_rows(cfg, name, case)
     window, row_windows = cfg.objective_window(t), cfg.row_windows(t, system)

@@ -266,6 +266,7 @@ def plot_tradeoff(result: TradeoffResult, path: Any = None):
     import matplotlib.pyplot as plt
 
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 3.8))
+    label = f"index J ({result.config.get('index', '4.2a')})"
     finite = [p for p in result.force if np.isfinite(p.parameter) and np.isfinite(p.objective)]
     ax1.semilogx([p.parameter for p in finite], [p.objective for p in finite], "o-", label="S4-type (reference plant)")
     if any(p.nested_objective is not None for p in finite):
@@ -273,13 +274,13 @@ def plot_tradeoff(result: TradeoffResult, path: Any = None):
                      label="nested co-design (k_s)")
     ax1.axhline(result.s4_objective, color="k", lw=0.8, ls=":", label="unbounded (S4)")
     ax1.set_xlabel("actuator force bound F [N]")
-    ax1.set_ylabel("index J (4.2a)")
+    ax1.set_ylabel(label)
     ax1.legend(fontsize=8)
     pts = [p for p in result.power if np.isfinite(p.objective)]
     if pts:
         ax2.loglog([p.effort for p in pts], [p.objective for p in pts], "o-")
         ax2.set_xlabel("force effort E = ∫ uᵀu dt [N² s]")
-        ax2.set_ylabel("index J (4.2a)")
+        ax2.set_ylabel(label)
         ax2.set_title("weighted-sum Pareto front J + λE", fontsize=9)
     fig.tight_layout()
     if path is not None:
