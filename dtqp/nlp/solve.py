@@ -94,8 +94,8 @@ class _Scaled:
     """The transcription's functions in scaled variables ``z̃`` (``z = D z̃ + s``, defect rows ``E ζ``), with every
     linear inequality row ``a z ≤ b`` divided by ``max(|b|, ‖a D‖_∞)`` (factors ``r_in``; 1 for an empty row), so
     that the optimizer's constraint values and bound relaxations are relative to the row's own size (a stroke
-    bound of a few millimetres is otherwise within IPOPT's absolute ``bound_relax_factor``). Equality rows are
-    held exactly by both optimizers and keep their scale (``r_eq = 1``)."""
+    bound of a few millimetres is otherwise within IPOPT's absolute ``bound_relax_factor``). Equality rows, which
+    neither optimizer relaxes, keep their scale."""
 
     def __init__(self, tr: NLPTranscription, scaling: Scaling | None, objective_scale: float = 1.0) -> None:
         self.tr, self.sigma = tr, float(objective_scale)
@@ -107,7 +107,6 @@ class _Scaled:
         self.e = np.tile(1.0 / self.d[lay.x[0]], tr.t.size - 1)
         self.D, self.E = sp.diags(self.d, format="csr"), sp.diags(self.e, format="csr")
         self.Aeq, self.beq = (tr.Aeq @ self.D).tocsr(), tr.beq - tr.Aeq @ self.s
-        self.r_eq = np.ones(self.Aeq.shape[0])
         self.Aineq, self.bineq, self.r_in = _row_scaled((tr.Aineq @ self.D).tocsr(), tr.bineq - tr.Aineq @ self.s)
         self.lb, self.ub = (tr.lb - self.s) / self.d, (tr.ub - self.s) / self.d
 
@@ -244,8 +243,7 @@ def solve_nlp(problem: NLProblem, nt: int | None = 100, defects: str = "TR",
                     f"({certificate.summary().split(' (tol')[0]}): tighten options['tol'] or check the scaling")
     z = sc.z(zt)
     sigma = sc.sigma
-    multipliers = _multipliers(tr, sc.e * y_def / sigma, sc.r_eq * y_eq / sigma, sc.r_in * y_in / sigma,
-                               mu / (sigma * sc.d))
+    multipliers = _multipliers(tr, sc.e * y_def / sigma, y_eq / sigma, sc.r_in * y_in / sigma, mu / (sigma * sc.d))
     U, X, P, Um = tr.layout.unpack(z)
     timings["total"] = time.perf_counter() - start
     sol = Solution(status, tr.objective(z), tr.t.copy(), X, U, P, Um, multipliers, certificate, timings, name,

@@ -434,3 +434,20 @@ def test_objective_scale_for_tiny_objectives():
     np.testing.assert_allclose(sol.multipliers.defects * 1e6, ref.multipliers.defects, atol=1e-8)
     with pytest.raises(ValidationError, match="objective_scale must be a positive finite number; got 0"):
         solve_nlp(tiny, nt=21, objective_scale=0)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_linear_inequality_rows_and_their_multipliers_match_the_qp(method):
+    """Bryson–Denham with its state bound x₁ ≤ 1/9 as the linear path inequality row 9 x₁ ≤ 1: the NLP path (which
+    divides such rows by their size, here 9, for the optimizer) returns the QP's optimum and, unscaled, the QP's
+    row multipliers."""
+    lq = dtqp.LQProblem(0.0, 1.0, A=[[0, 1], [0, 0]], B=[[0], [1]], lagrange=[("u", "u", [[0.5]])],
+                        bounds=[("x0", [0, 1], [0, 1]), ("xf", [0, -1], [0, -1])],
+                        inequality=[{"terms": [{"var": "x", "coef": [[9.0, 0.0]]}], "b": [[1.0]]}])
+    ref = dtqp.solve(lq, nt=40)
+    sol = solve_nlp(NLProblem.from_lq(lq), nt=40, method=method)
+    assert sol.status is dtqp.Status.OPTIMAL, sol.message
+    assert abs(sol.objective - ref.objective) <= 1e-6 * ref.objective
+    y, y_ref = sol.multipliers.inequality["inequality[0]"], ref.multipliers.inequality["inequality[0]"]
+    assert np.max(y_ref) > 0.1                              # the row is active somewhere
+    np.testing.assert_allclose(y, y_ref, atol=1e-3 * np.max(np.abs(y_ref)))
