@@ -29,7 +29,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from .structure import bool_product
+from .structure import bool_product, defect_masks
 
 
 def _selection(mask: NDArray[np.bool_]) -> tuple[bool, NDArray, NDArray]:
@@ -129,7 +129,7 @@ class LagrangianHessian:
                                   w_mid if prob.L is not None else None)
             if w_mid is not None:
                 Hm = Hm + w_mid[:, None, None] * self._lq_midpoint_hessian()
-            Jm = self._midpoint_map(c)
+            Jm = self._midpoint_map(c["dXm"])
             interval = np.matmul(np.swapaxes(Jm, 1, 2), np.matmul(Hm, Jm))
         node = tr.stage_hessian(tr.t, c["X"], c["U"], c["P"], lam if lam_used else None, w_node) \
             if lam_used or w_node is not None else np.zeros((nt, self.m, self.m))
@@ -139,32 +139,24 @@ class LagrangianHessian:
 
     def _interval_mask(self, stage_mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
         """Pattern ``J_mᵀ ⊙ H_m ⊙ J_m`` of the interval blocks, ``H_m`` the stage pattern with the LQ midpoint
-        terms (:mod:`dtqp.nlp.structure`)."""
+        terms (:mod:`dtqp.nlp.structure`); ``J_m``'s pattern is :meth:`_midpoint_map` of the patterns of
+        ``∂x_m`` (those of the TR defect blocks: ``I ∨ J_x``, ``J_u``, ``J_p``)."""
         tr = self.tr
-        prob = tr.problem
-        nx, nu, n_p = prob.n_states, prob.n_controls, prob.n_params
         if tr.sparsity is None:
             return np.ones((self.interval_index.shape[1],) * 2, dtype=bool)
-        J = tr.sparsity.jacobian
-        Jx, Ju, Jp = J[:, :nx], J[:, nx:nx + nu], J[:, nx + nu:]
-        x_block = np.eye(nx, dtype=bool) | Jx
-        eye_u, zu, zx = np.eye(nu, dtype=bool), np.zeros((nu, nu), dtype=bool), np.zeros((nu, nx), dtype=bool)
-        x_row = [x_block, x_block, Ju, Ju] + ([np.zeros((nx, nu), dtype=bool)] if tr.hs else []) + [Jp]
-        u_row = ([zx, zx, zu, zu, eye_u] if tr.hs else [zx, zx, eye_u, eye_u]) + [np.zeros((nu, n_p), dtype=bool)]
-        p_row = [np.zeros((n_p, nx), dtype=bool)] * 2 + [np.zeros((n_p, nu), dtype=bool)] * (3 if tr.hs else 2) \
-            + [np.eye(n_p, dtype=bool)]
-        Jm = np.concatenate([np.concatenate(x_row, axis=1), np.concatenate(u_row, axis=1),
-                             np.concatenate(p_row, axis=1)], axis=0)
+        prob = tr.problem
+        dX = defect_masks(tr.sparsity.jacobian, prob.n_states, prob.n_controls, hermite_simpson=False)
+        Jm = self._midpoint_map({k: v[None].astype(float) for k, v in dX.items()})[0] != 0
         Hm = stage_mask | np.any(self._lq_midpoint_hessian() != 0, axis=0)
         return bool_product(bool_product(Jm.T, Hm), Jm)
 
-    def _midpoint_map(self, c: dict) -> NDArray:
-        """``J_m (ns, m, nw)``: ``∂(x_m, u_e, p)`` with respect to the interval variables."""
+    def _midpoint_map(self, dX: dict[str, NDArray]) -> NDArray:
+        """``J_m (ns, m, nw)``: ``∂(x_m, u_e, p)`` with respect to the interval variables, from the blocks
+        ``dX (ns, n_x, ·)`` of ``∂x_m`` (``ns`` their leading size: the intervals, or 1 for a pattern)."""
         tr = self.tr
         prob = tr.problem
         nx, nu, n_p = prob.n_states, prob.n_controls, prob.n_params
-        ns = tr.t.size - 1
-        dX = c["dXm"]
+        ns = dX["xk"].shape[0]
         x_row = [dX["xk"], dX["xk1"], dX["uk"], dX["uk1"]] + ([np.zeros((ns, nx, nu))] if tr.hs else []) + [dX["p"]]
         eye_u, zu = np.broadcast_to(np.eye(nu), (ns, nu, nu)), np.zeros((ns, nu, nu))
         zx = np.zeros((ns, nu, nx))
