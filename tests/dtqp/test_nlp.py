@@ -450,4 +450,6 @@ def test_linear_inequality_rows_and_their_multipliers_match_the_qp(method):
     assert abs(sol.objective - ref.objective) <= 1e-6 * ref.objective
     y, y_ref = sol.multipliers.inequality["inequality[0]"], ref.multipliers.inequality["inequality[0]"]
     assert np.max(y_ref) > 0.1                              # the row is active somewhere
-    np.testing.assert_allclose(y, y_ref, atol=1e-3 * np.max(np.abs(y_ref)))
+    # trust-constr stops with its barrier parameter near 1e-6, which leaves the multipliers less exact
+    tol = 1e-4 if method == "ipopt" else 1e-3
+    np.testing.assert_allclose(y, y_ref, atol=tol * np.max(np.abs(y_ref)))
