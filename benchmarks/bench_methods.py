@@ -62,15 +62,26 @@ def orders() -> None:
               f"relative errors {' '.join(f'{e:.0e}' for e in err)}")
 
 
-def spectral(figure: str | None) -> None:
-    print("2. PS on smooth peer cases: semi-log slope of the relative objective error, nt reaching 1e-10")
+def peer_cases_found() -> bool:
+    """Whether the shared peer cases are there (else say so in the report)."""
     if not PEER.is_dir():
         print("   (peer cases not found: set DTQP_SHARED)")
+    return PEER.is_dir()
+
+
+def peer_case(name: str) -> tuple[dtqp.LQProblem, float]:
+    """A shared peer case and its reference objective."""
+    problem = dtqp.load_problem(PEER / f"{name}.json")
+    return problem, problem.metadata["reference"]["objective"]
+
+
+def spectral(figure: str | None) -> None:
+    print("2. PS on smooth peer cases: semi-log slope of the relative objective error, nt reaching 1e-10")
+    if not peer_cases_found():
         return
     curves = {}
     for case in ("lqr-scalar", "hager-1", "jaddu-shimemura-0", "anderson-moore-64", "cart"):
-        problem = dtqp.load_problem(PEER / f"{case}.json")
-        ref = problem.metadata["reference"]["objective"]
+        problem, ref = peer_case(case)
         for mesh in ("LGL", "CGL"):
             nts = np.arange(4, 31, 2)
             err = np.array([abs(dtqp.solve(problem, nt=int(n), defects="PS", mesh=mesh).objective - ref) / abs(ref)
@@ -122,11 +133,9 @@ def orderings() -> None:
 
 def linear_program(nts: list[int]) -> None:
     print("5. the bang-bang LP bryson-ho-116 (TR/CTR): linprog (HiGHS) against Clarabel, best of 3")
-    if not PEER.is_dir():
-        print("   (peer cases not found: set DTQP_SHARED)")
+    if not peer_cases_found():
         return
-    problem = dtqp.load_problem(PEER / "bryson-ho-116.json")
-    ref = problem.metadata["reference"]["objective"]
+    problem, ref = peer_case("bryson-ho-116")
     for nt in nts:
         tr = dtqp.transcribe(problem, nt=nt)
         cells = []
@@ -140,11 +149,9 @@ def linear_program(nts: list[int]) -> None:
 
 def state_constrained() -> None:
     print("6. a state constraint (bryson-denham): multi-interval PS against global PS")
-    if not PEER.is_dir():
-        print("   (peer cases not found: set DTQP_SHARED)")
+    if not peer_cases_found():
         return
-    problem = dtqp.load_problem(PEER / "bryson-denham.json")
-    ref = problem.metadata["reference"]["objective"]
+    problem, ref = peer_case("bryson-denham")
     for label, nt, defects in (("PS-MI, 15 intervals", 61, "PS-MI"), ("PS", 30, "PS"), ("PS", 61, "PS")):
         sol = dtqp.solve(problem, nt=nt, defects=defects)
         print(f"   {label:20s} nt = {nt:3d}: relative objective error {abs(sol.objective - ref) / abs(ref):.1e}, "
