@@ -25,6 +25,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from .errors import ValidationError
+from .kernels import csc_maxima, csc_scaled
 from .layout import Layout
 from .qp import QPData
 
@@ -134,18 +135,16 @@ def _inv_sqrt(v: NDArray) -> NDArray:
 
 class _Entries:
     """A CSC matrix's magnitudes, so that diagonal scaling and the per-column / per-row maxima of Ruiz are plain
-    array passes: a ``reduceat`` over the columns, a scatter (``np.maximum.at``) into the rows, which is
-    cheaper than a row-ordered copy of the matrix.
+    passes over the stored entries (:mod:`dtqp.kernels`).
 
     A diagonal factor comes out of a maximum exactly: ``max_i fl(x_i c) = fl(c max_i x_i)`` because rounding is
     monotone, so a column maximum of ``|diag(r) M diag(c)|`` only gathers ``r``. Out of a row maximum the row
     factor comes exactly when it is a power of two (Ruiz's row factors are), so a row maximum only repeats
-    ``c`` along the columns. Factors that are all 1 (Ruiz's first iteration) are not applied at all.
+    ``c`` along the columns.
     """
 
     def __init__(self, M: sp.csc_matrix) -> None:
         self.M = M
-        self.counts = np.diff(M.indptr)
         self._abs: NDArray | None = None
 
     @property
@@ -154,21 +153,14 @@ class _Entries:
             self._abs = np.abs(self.M.data)
         return self._abs
 
+    def maxima(self, r: NDArray, c: NDArray, rows: bool = True) -> tuple[NDArray, NDArray | None]:
+        """Per-column and (with ``rows``) per-row maxima of ``|diag(r) M diag(c)|`` (``r`` powers of two)."""
+        M = self.M
+        return csc_maxima(self.abs, M.indices, M.indptr, M.shape[0], r, c, rows)
+
     def col_max(self, r: NDArray, c: NDArray) -> NDArray:
         """Per-column max of ``|diag(r) M diag(c)|``."""
-        vals = self.abs if np.all(r == 1.0) else self.abs * r[self.M.indices]
-        out = np.zeros(self.M.shape[1])
-        nonempty = self.counts > 0
-        if vals.size:
-            out[nonempty] = np.maximum.reduceat(vals, self.M.indptr[:-1][nonempty])
-        return c * out
-
-    def row_max(self, r: NDArray, c: NDArray) -> NDArray:
-        """Per-row max of ``|diag(r) M diag(c)|`` (``r`` powers of two, see the class docstring)."""
-        vals = self.abs if np.all(c == 1.0) else self.abs * np.repeat(c, self.counts)
-        out = np.zeros(self.M.shape[0])
-        np.maximum.at(out, self.M.indices, vals)
-        return r * out
+        return self.maxima(r, c, rows=False)[0]
 
     def apply(self, r: NDArray, c: NDArray, factor: float = 1.0,
               cached: tuple[NDArray, NDArray, NDArray] | None = None
@@ -179,10 +171,10 @@ class _Entries:
         M = self.M
         if cached is not None and _same(cached[0], M.indptr) and _same(cached[1], M.indices):
             scale = cached[2]
+            values = M.data * scale
         else:
-            scale = (r * factor)[M.indices]
-            scale *= np.repeat(c, self.counts)
-        scaled = sp.csc_matrix((M.data * scale, M.indices, M.indptr), shape=M.shape)
+            values, scale = csc_scaled(M.data, M.indices, M.indptr, r * factor, c)
+        scaled = sp.csc_matrix((values, M.indices, M.indptr), shape=M.shape)
         return scaled, (M.indptr, M.indices, scale)
 
 
@@ -210,8 +202,9 @@ def scale_qp(qp: QPData, scale: NDArray, shift: NDArray, auto: bool = True, iter
         for _ in range(iterations):
             # bounds are scaled with their variable (lb / d), so they do not enter the column norms
             h_col = H.col_max(d, d)
-            col = np.maximum(h_col, np.maximum(Aeq.col_max(e_eq, d), Ain.col_max(e_in, d)))
-            factors = [_pow2(_inv_sqrt(v)) for v in (col, Aeq.row_max(e_eq, d), Ain.row_max(e_in, d))]
+            (a_col, a_row), (i_col, i_row) = Aeq.maxima(e_eq, d), Ain.maxima(e_in, d)
+            col = np.maximum(h_col, np.maximum(a_col, i_col))
+            factors = [_pow2(_inv_sqrt(v)) for v in (col, a_row, i_row)]
             if all(np.all(f == 1.0) for f in factors):
                 break
             d, e_eq, e_in = d * factors[0], e_eq * factors[1], e_in * factors[2]

@@ -141,15 +141,15 @@ def solve(problem: LQProblem | MultiphaseProblem | Transcription | MultiphaseTra
         raise ValidationError(f"warm_start must come from a problem with {tr.qp.n} decision variables; got "
                               f"{warm_start.z.size}")
     # -> scaling -> backend
-    scaled, result, name = _scaled_solve(tr, scaling, backend, name, opts, warm_start, convexity, timings,
-                                         fall_back=solver is None)
+    scaled, result, name, checked = _scaled_solve(tr, scaling, backend, name, opts, warm_start, convexity, timings,
+                                                  fall_back=solver is None)
     timings["solve"] = result.solve_time
     if result.z is None or not np.all(np.isfinite(result.z)):
         status = result.status if result.status is not Status.OPTIMAL else Status.NUMERICAL_ERROR
         return _failed(tr, status, result.message or "the backend returned no finite point", name, timings,
                        start, result.info, convexity)
     # -> solution
-    sol = _certified_solution(tr, scaled, result, scaling, convexity, name, timings, start)
+    sol = _certified_solution(tr, scaled, result, scaling, convexity, name, timings, start, checked)
     if verbose >= 1:
         print(f"dtqp: {sol.status.value}, objective {sol.objective:.10g}, {name}, "
               f"{timings['total'] * 1e3:.1f} ms, certified: {sol.certificate.certified}")
@@ -191,8 +191,10 @@ def _convexity(tr: Transcription | MultiphaseTranscription, check: bool, timings
 
 def _scaled_solve(tr: Transcription | MultiphaseTranscription, scaling: Scaling, backend: Backend, name: str,
                   opts: SolverOptions, warm_start: Solution | None, convexity: Convexity,
-                  timings: dict[str, float], fall_back: bool) -> tuple[ScaledQP, BackendResult, str]:
-    """Scale the QP and solve it: the scaled QP, the backend's result and the name of the backend that gave it.
+                  timings: dict[str, float], fall_back: bool
+                  ) -> tuple[ScaledQP, BackendResult, str, Certificate | None]:
+    """Scale the QP and solve it: the scaled QP, the backend's result, the name of the backend that gave it and
+    the certificate of that result when it was computed here (:func:`_checked`; ``None`` otherwise).
 
     A re-solve of the same transcription (a co-design loop) first reuses the last equilibration; when that
     solve does not certify, it is repeated once with a fresh equilibration (the reused one is suspected
@@ -220,11 +222,13 @@ def _scaled_solve(tr: Transcription | MultiphaseTranscription, scaling: Scaling,
         warm = None if warm_start is None else WarmStart(scaled.scale_point(warm_start.z))
         timings["setup"] = time.perf_counter() - t0
         result = _backend_solve(backend, name, scaled, opts, warm, convexity)
-        name, certified = chosen, _certified(scaled, result, convexity, components)
+        t0 = time.perf_counter()
+        name, checked = chosen, _checked(scaled, result, convexity, components)
+        timings["certify"] = time.perf_counter() - t0
         stale = attempt is not None and result.status.is_optimal  # suspect the reused equilibration first
-        if fall_back and not certified and not stale:
-            result, name, certified = _fall_back(tr, scaled, result, name, opts, convexity, components)
-        if certified:
+        if fall_back and not _passes(checked) and not stale:
+            result, name, checked = _fall_back(tr, scaled, result, name, opts, convexity, components)
+        if _passes(checked):
             break
         if attempt is not None:
             logger.info("dtqp: the reused equilibration did not certify; re-solving with a fresh one")
@@ -233,7 +237,7 @@ def _scaled_solve(tr: Transcription | MultiphaseTranscription, scaling: Scaling,
                         "with the variables scaled by their magnitudes")
             attempts.append((None, user_scale * _magnitude_scale(qp, scaled, result, components)))
     tr.scaling_cache[repr(scaling)] = scaled
-    return scaled, result, name
+    return scaled, result, name, checked
 
 
 def _units_fail(scaled: ScaledQP, result: BackendResult, convexity: Convexity, components: np.ndarray) -> bool:
@@ -294,16 +298,21 @@ def augmented_qp(qp: QPData, rho: float) -> QPData:
 
 def _certified_solution(tr: Transcription | MultiphaseTranscription, scaled: ScaledQP, result: BackendResult,
                         scaling: Scaling, convexity: Convexity, name: str, timings: dict[str, float],
-                        start: float) -> Solution:
-    """The backend's point unscaled, its certificate, and the Solution."""
+                        start: float, checked: Certificate | None = None) -> Solution:
+    """The backend's point unscaled, its certificate, and the Solution. ``checked``: the certificate
+    :func:`_checked` gave this result; with automatic scaling it is the one :func:`_certificate` would compute,
+    so it is taken as it is."""
     t0 = time.perf_counter()
     qp = tr.qp
     multipliers_scaled = (_or_zeros(result.y_eq, qp.Aeq.shape[0]), _or_zeros(result.y_ineq, qp.Aineq.shape[0]),
                           _or_zeros(result.mu, qp.n))
     z, y_eq, y_in, mu = scaled.unscale(result.z, *multipliers_scaled)
-    certificate = _certificate(qp, scaled, result.z, multipliers_scaled, (z, y_eq, y_in, mu), scaling, convexity,
-                               result.status, component_ids(tr.layout, qp.n))
-    timings["certify"] = time.perf_counter() - t0
+    if checked is not None and scaling.auto and scaled.qp.unscaled is qp:
+        certificate, spent = checked, timings.get("certify", 0.0)
+    else:
+        certificate, spent = _certificate(qp, scaled, result.z, multipliers_scaled, (z, y_eq, y_in, mu), scaling,
+                                          convexity, result.status, component_ids(tr.layout, qp.n)), 0.0
+    timings["certify"] = spent + time.perf_counter() - t0
     timings["total"] = time.perf_counter() - start
     sol = _solution(tr, result.status, z, y_eq, y_in, mu, certificate, timings, name, result.message, result.info)
     if result.status is Status.OPTIMAL and not certificate.certified:
@@ -328,7 +337,7 @@ def _certificate(qp: QPData, scaled: ScaledQP, z_scaled: np.ndarray, multipliers
 
 def _fall_back(tr: Transcription | MultiphaseTranscription, scaled: ScaledQP, result: BackendResult, name: str,
                opts: SolverOptions, convexity: Convexity, components: np.ndarray
-               ) -> tuple[BackendResult, str, bool]:
+               ) -> tuple[BackendResult, str, Certificate | None]:
     """Repeat a default-backend solve that is not certified (failed, or optimal by its own criteria but not
     by the certificate) with each installed :data:`FALLBACK_SOLVERS` entry in turn until one certifies; keep the
     first result unless a fallback does better."""
@@ -341,18 +350,19 @@ def _fall_back(tr: Transcription | MultiphaseTranscription, scaled: ScaledQP, re
         tried.append(other_name)
         logger.info("dtqp: default backend %s returned %s; falling back to %s", name, what, other_name)
         other = _backend_solve(tr.backend(other_name), other_name, scaled, opts, None, convexity)
-        if _certified(scaled, other, convexity, components):
+        checked = _checked(scaled, other, convexity, components)
+        if _passes(checked):
             other.message = "; ".join(filter(None, [f"default backend {name} returned {what}; fell back to "
                                                     f"{other_name}", other.message]))
-            return other, other_name, True
+            return other, other_name, checked
         if not best.status.is_optimal and (other.status.is_optimal or best.z is None):
             best, best_name = other, other_name
     if not tried:
-        return result, name, False
+        return result, name, None
     note = (f"default backend {name} returned {what}; fell back to {', '.join(tried)}, which did not certify "
             f"either")
     best.message = "; ".join(filter(None, [note, best.message]))
-    return best, best_name, False
+    return best, best_name, None
 
 
 def _result_certificate(scaled: ScaledQP, result: BackendResult, convexity: Convexity,
@@ -367,12 +377,17 @@ def _result_certificate(scaled: ScaledQP, result: BackendResult, convexity: Conv
                    result.status is Status.OPTIMAL)
 
 
-def _certified(scaled: ScaledQP, result: BackendResult, convexity: Convexity,
-               components: np.ndarray | None = None) -> bool:
-    """Whether a backend result certifies (see :func:`_result_certificate`)."""
+def _checked(scaled: ScaledQP, result: BackendResult, convexity: Convexity,
+             components: np.ndarray | None = None) -> Certificate | None:
+    """The certificate of a backend result that reports optimal at a finite point (see
+    :func:`_result_certificate`); ``None`` for any other result, which cannot certify."""
     if result.z is None or result.status is not Status.OPTIMAL or not np.all(np.isfinite(result.z)):
-        return False
-    return _result_certificate(scaled, result, convexity, components).certified
+        return None
+    return _result_certificate(scaled, result, convexity, components)
+
+
+def _passes(checked: Certificate | None) -> bool:
+    return checked is not None and checked.certified
 
 
 def _or_zeros(v: np.ndarray | None, n: int) -> np.ndarray:
