@@ -41,6 +41,7 @@ import numpy as np
 import dtqp
 from dtqp.backends import SolverOptions, get_backend
 from dtqp.backends.riccati.stages import clear_stage_maps
+from dtqp.kernels import compiled_available
 from dtqp.scaling import scale_qp
 from problems import NU, NX, bare_kkt, cvxpy_by_hand, lq34_problem, rail_s4_problem
 from report import Report, add_report_argument, best_of
@@ -91,13 +92,17 @@ def equality_constrained(args: argparse.Namespace) -> None:
         ric = get_backend("riccati")
         t_cold, r = best_of(lambda: ric.solve(qp, opts), 1)  # builds the scatter map
         t_warm, r = best_of(lambda: ric.solve(qp, opts), args.repeat)
+        # a fresh transcription and backend: the stage map comes from the cache of recent maps, the buffers are new
+        others = [dtqp.transcribe(problem, nt=nt).qp for _ in range(args.repeat)]
+        t_cached = min(best_of(lambda: get_backend("riccati").solve(other, opts), 1)[0] for other in others)
         parts = r.info["riccati"]
         mem_warm, _ = peak_mb(lambda: ric.solve(qp, opts))
         mem_cold, _ = peak_mb(lambda: get_backend("riccati").solve(qp, opts))
-        row = {"nt": nt, "riccati": t_warm, "cold": t_cold, "mem": mem_warm, "mem_cold": mem_cold}
+        row = {"nt": nt, "riccati": t_warm, "cold": t_cold, "cached": t_cached, "mem": mem_warm, "mem_cold": mem_cold}
         print(f"transcription {t_tr * 1e3:.0f} ms; riccati warm {t_warm * 1e3:.1f} ms (extract "
               f"{parts['extract'] * 1e3:.1f}, recursion + multipliers + check {parts['sweep'] * 1e3:.1f}), cold "
-              f"{t_cold * 1e3:.1f} ms; {r.status.value}, residual {parts['relative_residual']:.1e}", flush=True)
+              f"{t_cold * 1e3:.1f} ms (its stage map built), cold with the map from the cache {t_cached * 1e3:.1f} "
+              f"ms; {r.status.value}, residual {parts['relative_residual']:.1e}", flush=True)
         if "kkt" not in args.skip:
             kkt = get_backend("kkt")
             kkt.solve(qp, opts)
@@ -115,21 +120,23 @@ def equality_constrained(args: argparse.Namespace) -> None:
             print(f"cvxpy+Clarabel by hand {row['cvxpy'] * 1e3:.0f} ms (objective rel diff "
                   f"{abs(val - qp.objective(r.z)) / abs(val):.1e})", flush=True)
         if "solve" not in args.skip:
-            one_shot(problem, nt, row, args.repeat)
+            one_shot(problem, nt, row, args.repeat, first_in_process=not rows)
             tb, sol_b = best_of(lambda: dtqp.solve(bounded, nt=nt), 1)
             print(f"  bounded variant (|u| <= 5), default: {tb * 1e3:.0f} ms, certified {sol_b.certificate.certified}: "
                   f"{sol_b.message[:150]}", flush=True)
         rows.append(row)
     print("\n=== summary: times in ms, ratios against warm riccati of the same nt ===")
-    head = (f"{'nt':>6} {'riccati':>8} {'cold':>7} {'kkt':>8} {'bare KKT':>9} {'cvxpy':>8} | {'kkt/r':>6} {'bare/r':>7} "
-            f"{'cvxpy/r':>8} | {'peak MB':>8} {'KB/pt':>6} {'cold MB':>8}")
+    head = (f"{'nt':>6} {'riccati':>8} {'cold':>7} {'cached':>7} {'kkt':>8} {'bare KKT':>9} {'cvxpy':>8} | "
+            f"{'cold/r':>6} {'cache/r':>7} {'kkt/r':>6} {'bare/r':>7} {'cvxpy/r':>8} | {'peak MB':>8} {'KB/pt':>6} "
+            f"{'cold MB':>8}")
     print(head)
     for row in rows:
         r = row["riccati"]
         cell = (lambda key: f"{row[key] * 1e3:8.1f}" if key in row else f"{'-':>8}")
         ratio = (lambda key: f"{row[key] / r:6.1f}x" if key in row else f"{'-':>7}")
-        print(f"{row['nt']:>6} {r * 1e3:8.1f} {row['cold'] * 1e3:7.0f} {cell('kkt')} {cell('bare'):>9} {cell('cvxpy')} | "
-              f"{ratio('kkt')} {ratio('bare'):>7} {ratio('cvxpy'):>8} | {row['mem']:8.1f} "
+        print(f"{row['nt']:>6} {r * 1e3:8.1f} {row['cold'] * 1e3:7.0f} {row['cached'] * 1e3:7.0f} {cell('kkt')} "
+              f"{cell('bare'):>9} {cell('cvxpy')} | {ratio('cold')} {ratio('cached'):>7} {ratio('kkt')} "
+              f"{ratio('bare'):>7} {ratio('cvxpy'):>8} | {row['mem']:8.1f} "
               f"{row['mem'] * 1024 / row['nt']:6.1f} {row['mem_cold']:8.1f}")
     if len(rows) > 1:
         a, b = rows[0], rows[-1]
@@ -137,19 +144,27 @@ def equality_constrained(args: argparse.Namespace) -> None:
               f"peak memory x{b['mem'] / a['mem']:.1f}")
 
 
-def one_shot(problem: dtqp.LQProblem, nt: int, row: dict, repeat: int) -> None:
+def one_shot(problem: dtqp.LQProblem, nt: int, row: dict, repeat: int, first_in_process: bool) -> None:
     """``dtqp.solve`` on a fresh problem (a new transcription every call) with the default and with
-    ``solver="kkt"``, best of ``repeat``, and the breakdown of each; the first default solve of the process
-    on this structure (its stage map built, not found in the cache of recent maps) separately."""
+    ``solver="kkt"``, best of ``repeat``, and the breakdown of each; separately the first default solve of the
+    process (it also loads the compiled kernels of :mod:`dtqp.kernels` when numba is installed) and the first
+    of this structure (its stage map built, not found in the cache of recent maps)."""
     def fresh(**kw):
         return dtqp.solve(problem.replace(), nt=nt, **kw)
 
+    runs = []
+    if first_in_process:
+        clear_stage_maps()
+        t, s = best_of(fresh, 1)
+        runs.append((f"default, first of the process (compiled kernels "
+                     f"{'loaded' if compiled_available() else 'absent'})", t, s))
     clear_stage_maps()
     t_first, first = best_of(fresh, 1)
     row["solve"], sol = best_of(fresh, repeat)
     row["solve_kkt"], sol_k = best_of(lambda: fresh(solver="kkt"), max(1, repeat // 2))
-    for label, t, s in (("default, first of its structure", t_first, first), ("default", row["solve"], sol),
-                        ("solver='kkt'", row["solve_kkt"], sol_k)):
+    runs += [("default, first of its structure", t_first, first), ("default", row["solve"], sol),
+             ("solver='kkt'", row["solve_kkt"], sol_k)]
+    for label, t, s in runs:
         ric = s.info.get("riccati", {}) if isinstance(s.info, dict) else {}
         inner = (f" (stage map {ric['stage_map'] * 1e3:.1f}, extract {ric['extract'] * 1e3:.1f}, recursion + "
                  f"multipliers + check {ric['sweep'] * 1e3:.1f})" if "stage_map" in ric else "")

@@ -222,6 +222,7 @@ def _scaled_solve(tr: Transcription | MultiphaseTranscription, scaling: Scaling,
         warm = None if warm_start is None else WarmStart(scaled.scale_point(warm_start.z))
         timings["setup"] = time.perf_counter() - t0
         result = _backend_solve(backend, name, scaled, opts, warm, convexity)
+        timings["solve"] = result.solve_time
         t0 = time.perf_counter()
         name, checked = chosen, _checked(scaled, result, convexity, components)
         timings["certify"] = time.perf_counter() - t0
