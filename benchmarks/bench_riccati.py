@@ -41,7 +41,7 @@ import numpy as np
 import dtqp
 from dtqp.backends import SolverOptions, get_backend
 from dtqp.backends.riccati.stages import clear_stage_maps
-from dtqp.kernels import compiled_available
+from dtqp.kernels import COMPILE_AFTER, compiled_available
 from dtqp.scaling import scale_qp
 from problems import NU, NX, bare_kkt, cvxpy_by_hand, lq34_problem, rail_s4_problem
 from report import Report, add_report_argument, best_of
@@ -147,8 +147,7 @@ def equality_constrained(args: argparse.Namespace) -> None:
 def one_shot(problem: dtqp.LQProblem, nt: int, row: dict, repeat: int, first_in_process: bool) -> None:
     """``dtqp.solve`` on a fresh problem (a new transcription every call) with the default and with
     ``solver="kkt"``, best of ``repeat``, and the breakdown of each; separately the first default solve of the
-    process (it also loads the compiled kernels of :mod:`dtqp.kernels` when numba is installed) and the first
-    of this structure (its stage map built, not found in the cache of recent maps)."""
+    process and the first of this structure (its stage map built, not found in the cache of recent maps)."""
     def fresh(**kw):
         return dtqp.solve(problem.replace(), nt=nt, **kw)
 
@@ -156,8 +155,9 @@ def one_shot(problem: dtqp.LQProblem, nt: int, row: dict, repeat: int, first_in_
     if first_in_process:
         clear_stage_maps()
         t, s = best_of(fresh, 1)
-        runs.append((f"default, first of the process (compiled kernels "
-                     f"{'loaded' if compiled_available() else 'absent'})", t, s))
+        runs.append(("default, first of the process", t, s))
+        print(f"compiled kernels (dtqp.kernels) {'available' if compiled_available() else 'absent'}: "
+              f"they take over once the NumPy twins have spent {COMPILE_AFTER:g} s on large matrices", flush=True)
     clear_stage_maps()
     t_first, first = best_of(fresh, 1)
     row["solve"], sol = best_of(fresh, repeat)

@@ -7,14 +7,20 @@ times: per-column and per-row maxima of ``|diag(r) M diag(c)|`` and the scaled v
 
 Both implementations evaluate the same floating-point operations in the same order, so their results are
 equal bit for bit (maxima are exact under the monotone rounding of a product by one factor; see
-:class:`dtqp.scaling._Entries`). The compiled ones (numba, the ``fast`` extra) are used when numba imports and
-the matrix has at least :data:`MIN_ENTRIES` stored entries, where a compiled pass pays for numba's first-use
-cost in a process; ``DTQP_NUMBA=0`` in the environment keeps the NumPy ones.
+:class:`dtqp.scaling._Entries`), and which one runs changes no result.
+
+The compiled ones (numba, the ``fast`` extra) cost a fixed time on their first use in a process (importing
+numba and loading the machine code from numba's cache, or compiling it the first time). They are used like a
+rental that turns into a purchase: for matrices of at least :data:`MIN_ENTRIES` stored entries once the NumPy
+twins have spent :data:`COMPILE_AFTER` seconds on such matrices in this process. A single solve is then never
+slowed by the first-use cost, and a loop of solves (co-design, sweeps) spends at most about twice what it would
+had it known in advance which to use. ``DTQP_NUMBA=0`` in the environment keeps the NumPy twins.
 """
 from __future__ import annotations
 
 import os
 import threading
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -23,6 +29,11 @@ from numpy.typing import NDArray
 
 #: Smallest number of stored entries for which the compiled kernels are used.
 MIN_ENTRIES = 200_000
+#: Time [s] the NumPy twins spend on matrices of at least :data:`MIN_ENTRIES` entries before the compiled kernels
+#: take over (about numba's first-use cost in a process).
+COMPILE_AFTER = 0.5
+
+_numpy_time = 0.0  # [s] spent by the NumPy twins on matrices of at least MIN_ENTRIES entries in this process
 
 _LOCK = threading.Lock()
 _COMPILED: dict[str, Callable[..., Any]] | None = None
@@ -54,8 +65,8 @@ def compiled_available() -> bool:
 
 def _kernel(name: str, nnz: int, compiled: bool | None) -> Callable[..., Any] | None:
     """The compiled kernel ``name`` to use for a matrix of ``nnz`` entries (``compiled``: force it on or off;
-    ``None``: by size), or ``None`` for the NumPy twin."""
-    if compiled is False or (compiled is None and nnz < MIN_ENTRIES):
+    ``None``: by size and the time spent so far, see the module docstring), or ``None`` for the NumPy twin."""
+    if compiled is False or (compiled is None and (nnz < MIN_ENTRIES or _numpy_time < COMPILE_AFTER)):
         return None
     kernels = _compile()
     if compiled and not kernels:
@@ -72,6 +83,33 @@ def csc_maxima(absdata: NDArray, indices: NDArray, indptr: NDArray, n_rows: int,
     if kernel is not None:
         col, row = kernel(absdata, indices, indptr, n_rows, r, c, rows)
         return col, (row if rows else None)
+    return _timed(_maxima_numpy, absdata.size, absdata, indices, indptr, n_rows, r, c, rows)
+
+
+def csc_scaled(data: NDArray, indices: NDArray, indptr: NDArray, r: NDArray, c: NDArray,
+               compiled: bool | None = None) -> tuple[NDArray, NDArray]:
+    """The values of ``diag(r) M diag(c)`` for a CSC matrix ``M`` (``data``, ``indices``, ``indptr``) and the
+    factor ``r_i c_j`` of every stored entry."""
+    kernel = _kernel("scaled", data.size, compiled)
+    if kernel is not None:
+        return kernel(data, indices, indptr, r, c)
+    return _timed(_scaled_numpy, data.size, data, indices, indptr, r, c)
+
+
+def _timed(twin: Callable[..., Any], nnz: int, *args: Any) -> Any:
+    """``twin(*args)``, its time added to what the NumPy twins have spent on large matrices."""
+    global _numpy_time
+    if nnz < MIN_ENTRIES:
+        return twin(*args)
+    start = time.perf_counter()
+    out = twin(*args)
+    _numpy_time += time.perf_counter() - start
+    return out
+
+
+# -- the NumPy twins ------------------------------------------------------------------------------------------
+def _maxima_numpy(absdata: NDArray, indices: NDArray, indptr: NDArray, n_rows: int, r: NDArray, c: NDArray,
+                  rows: bool) -> tuple[NDArray, NDArray | None]:
     counts = np.diff(indptr)
     col = np.zeros(indptr.size - 1)
     if absdata.size:
@@ -86,13 +124,8 @@ def csc_maxima(absdata: NDArray, indices: NDArray, indptr: NDArray, n_rows: int,
     return col, row * r
 
 
-def csc_scaled(data: NDArray, indices: NDArray, indptr: NDArray, r: NDArray, c: NDArray,
-               compiled: bool | None = None) -> tuple[NDArray, NDArray]:
-    """The values of ``diag(r) M diag(c)`` for a CSC matrix ``M`` (``data``, ``indices``, ``indptr``) and the
-    factor ``r_i c_j`` of every stored entry."""
-    kernel = _kernel("scaled", data.size, compiled)
-    if kernel is not None:
-        return kernel(data, indices, indptr, r, c)
+def _scaled_numpy(data: NDArray, indices: NDArray, indptr: NDArray, r: NDArray, c: NDArray
+                  ) -> tuple[NDArray, NDArray]:
     scale = r[indices]
     scale *= np.repeat(c, np.diff(indptr))
     return data * scale, scale

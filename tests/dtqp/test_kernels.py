@@ -50,6 +50,7 @@ def test_ruiz_equilibration_is_the_same_compiled_or_not_and_balances_the_kkt_mat
     n = qp.n
     scale = np.exp2(np.arange(n) % 7 - 3.0)  # a user scale that is far from balanced
     monkeypatch.setattr(kernels, "MIN_ENTRIES", 0)
+    monkeypatch.setattr(kernels, "COMPILE_AFTER", 0.0)
     compiled = scale_qp(qp, scale, np.zeros(n))
     monkeypatch.setattr(kernels, "MIN_ENTRIES", 10**18)
     plain = scale_qp(qp, scale, np.zeros(n))
@@ -63,3 +64,19 @@ def test_ruiz_equilibration_is_the_same_compiled_or_not_and_balances_the_kkt_mat
     K = sp.bmat([[H, compiled.qp.Aeq.T], [compiled.qp.Aeq, None]]).tocsc()
     col = abs(K).max(axis=0).toarray().ravel()
     assert np.all((col[col > 0] >= 0.5) & (col[col > 0] <= 2.0)), (col[col > 0].min(), col.max())
+
+
+def test_the_compiled_kernels_take_over_after_the_numpy_twins_spent_their_budget(monkeypatch):
+    rng = np.random.default_rng(3)
+    M = _matrix(rng, (200, 200), 0.2)
+    args = (np.abs(M.data), M.indices, M.indptr, 200, np.ones(200), np.ones(200))
+    monkeypatch.setattr(kernels, "MIN_ENTRIES", 1)
+    monkeypatch.setattr(kernels, "COMPILE_AFTER", 3600.0)
+    monkeypatch.setattr(kernels, "_numpy_time", 0.0)
+    assert kernels._kernel("maxima", M.nnz, None) is None
+    kernels.csc_maxima(*args)  # a NumPy pass, timed
+    assert 0.0 < kernels._numpy_time < 3600.0 and kernels._kernel("maxima", M.nnz, None) is None
+    monkeypatch.setattr(kernels, "COMPILE_AFTER", kernels._numpy_time)
+    assert kernels._kernel("maxima", M.nnz, None) is not None
+    monkeypatch.setattr(kernels, "MIN_ENTRIES", 10**9)  # small matrices stay with NumPy whatever was spent
+    assert kernels._kernel("maxima", M.nnz, None) is None
