@@ -123,8 +123,11 @@ def quadratic_blocks(left: StackedAffine, right: StackedAffine, weights: NDArray
     hessian, gi, gv = [], [], []
     m = per_sample(matrix)
     core = m + np.swapaxes(m, 1, 2) if symmetric else m
+    # an offset that is zero on every sample (a midpoint state without d) adds no gradient and no constant
+    left_offset, right_offset = (None if a.offset is None or not np.any(per_sample(a.offset)) else a.offset
+                                 for a in (left, right))
     # (C_l z)ᵀ W o_r: gradient C_lᵀ W o_r
-    wo = None if right.offset is None else weights[:, None] * np.einsum("sij,sj->si", m, right.offset)
+    wo = None if right_offset is None else weights[:, None] * np.einsum("sij,sj->si", m, right_offset)
     for a, (cl, il) in enumerate(zip(left.coefs, left.indices)):
         if wo is not None:
             gi.append(il.ravel())
@@ -133,27 +136,28 @@ def quadratic_blocks(left: StackedAffine, right: StackedAffine, weights: NDArray
         for b, (cr, ir) in enumerate(zip(right.coefs, right.indices)):
             if symmetric and b < a:
                 continue  # the mirror image of pair (b, a)
-            # C_lᵀ M C_r on the fewest samples (one when constant), then the weights: one full array per pair
+            # C_lᵀ M C_r on the fewest samples (one when constant); the weights stay apart (Block.weights)
             pair = left_core if cr is None else np.matmul(left_core, per_sample(cr))
             if symmetric and a == b and cl is not None:
                 pair = 0.5 * (pair + np.swapaxes(pair, 1, 2))
-            block = weights[:, None, None] * pair
+            pair = np.broadcast_to(pair, (weights.size, *pair.shape[1:]))
             if symmetric and a == b:
-                hessian.append(Block(il, ir, block))
+                hessian.append(Block(il, ir, pair, weights))
             elif not symmetric and il.shape == ir.shape and np.array_equal(il, ir):
                 # the pair and its mirror image on the same entries (a cross term ℓᵀ M r whose maps share a
                 # variable block): one block, exactly symmetric, instead of two sums in different orders
+                block = weights[:, None, None] * pair
                 hessian.append(Block(il, ir, block + np.swapaxes(block, 1, 2)))
             else:
-                hessian += [Block(il, ir, block), Block(ir, il, np.swapaxes(block, 1, 2))]
-    if left.offset is not None:  # o_lᵀ W (C_r z)
-        ow = weights[:, None] * np.einsum("si,sij->sj", left.offset, m)
+                hessian += [Block(il, ir, pair, weights), Block(ir, il, np.swapaxes(pair, 1, 2), weights)]
+    if left_offset is not None:  # o_lᵀ W (C_r z)
+        ow = weights[:, None] * np.einsum("si,sij->sj", left_offset, m)
         for cr, ir in zip(right.coefs, right.indices):
             gi.append(ir.ravel())
             gv.append((ow if cr is None else np.einsum("sj,sjm->sm", ow, cr)).ravel())
     constant = 0.0
-    if left.offset is not None and right.offset is not None:
-        constant = weights @ np.einsum("si,sij,sj->s", left.offset, m, right.offset)
+    if left_offset is not None and right_offset is not None:
+        constant = weights @ np.einsum("si,sij,sj->s", left_offset, m, right_offset)
     return hessian, gi, gv, constant
 
 

@@ -1,13 +1,14 @@
 r"""CSC assembly of sparse matrices made of dense per-sample blocks, sorting runs instead of entries.
 
 A :class:`Block` puts ``values[s, k, m]`` at ``(rows[s, k], cols[s, m])`` for every sample ``s``: the defect
-rows of one variable block (``rows[s] = s · dim + (0 … dim-1)``), or one Hessian piece ``ℓ_sᵀ W_s r_s``.
+rows of one variable block (``rows[s] = s · dim + (0 … dim-1)``), or one Hessian piece ``w_s ℓ_sᵀ M_s r_s``,
+whose quadrature weights ``w_s`` a block may keep apart from a matrix that is the same on every sample.
 Column ``cols[s, m]`` receives a *run*: the rows ``rows[s, :]`` (increasing) with the values
 ``values[s, :, m]``. When no two runs of a column overlap in row range — so there are no duplicate entries —
 the CSC matrix is the runs in (column, first row) order. Only the runs are sorted (one per sample and column,
 a 34-fold fewer keys than entries for 34 states) and each block is written by one row-wise scatter through a
-window view of the output. Overlapping runs (duplicate entries, interleaved rows) are not
-:meth:`BlockPattern.build`'s case: it returns ``None``.
+window view of the output, or through one strided view when its runs are evenly spaced in it. Overlapping
+runs (duplicate entries, interleaved rows) are not :meth:`BlockPattern.build`'s case: it returns ``None``.
 
 :class:`StencilPattern` removes the overlaps where the blocks act on *tuples*: when the rows of every block
 sample are one tuple of a partition of the row indices (a variable block ``x_k``, ``u_k``, ``p`` …), and its
@@ -16,9 +17,12 @@ one dense *stencil* of that tuple — its rows the union of the row tuples coupl
 placing. A midpoint Hessian couples ``x_k`` with ``x_{k-1}, x_k, x_{k+1}`` through two intervals and the node
 term; its column ``x_k`` is then one run instead of three interleaved, overlapping ones. Column tuples with
 the same stencil shape form one stencil block (a class: interior nodes, the two ends, the parameters), so
-the stencils are :class:`Block` s again and :class:`BlockPattern` places them. Every entry is the sum of its
-contributions in the order of the block list, so a block list that holds each piece with its mirror image
-(as :func:`dtqp.affine.quadratic_blocks` gives them) sums to an exactly symmetric matrix.
+the stencils are :class:`Block` s again and :class:`BlockPattern` places them. A class whose stencils are
+evenly spaced in the CSC values (the interior nodes on a uniform layout) is summed in place there, one
+stencil column at a time while it is in cache, and for constant matrices without forming the weighted blocks.
+Every entry is the sum of its contributions in the order of the block list, so a block list that holds each
+piece with its mirror image (as :func:`dtqp.affine.quadratic_blocks` gives them) sums to an exactly symmetric
+matrix.
 
 :class:`BlockPattern` and :class:`StencilPattern` keep the placement, so a re-assembly with new values of the
 same blocks is only the sums and the scatter, and the matrices share the memory of the pattern's ``indptr`` /
@@ -36,28 +40,36 @@ from numpy.typing import NDArray
 
 @dataclass(frozen=True)
 class Block:
-    """``values[s, k, m]`` at ``(rows[s, k], cols[s, m])``.
+    """``weights[s] · values[s, k, m]`` at ``(rows[s, k], cols[s, m])``.
 
     Attributes
     ----------
     rows : ``(n_s, n_l)`` row indices, increasing along each sample.
     cols : ``(n_s, n_r)`` column indices.
     values : ``(n_s, n_l, n_r)``; broadcast views are fine.
+    weights : ``(n_s,)`` per-sample factors (quadrature weights), or ``None`` for ones. Kept apart, the
+        product of a weight and a matrix that is the same on every sample is formed only where it is stored.
     """
 
     rows: NDArray[np.intp]
     cols: NDArray[np.intp]
     values: NDArray
+    weights: NDArray | None = None
 
     @property
     def size(self) -> int:
         return self.rows.size * self.cols.shape[1]
 
+    def entries(self, samples: slice | NDArray[np.intp] = slice(None), columns: slice = slice(None)) -> NDArray:
+        """The entries ``(n_s, n_l, n_r)`` of ``samples`` and block columns ``columns``, weights applied."""
+        values = self.values[samples][:, :, columns]
+        return values if self.weights is None else self.weights[samples][:, None, None] * values
+
     def coo(self) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray]:
         """Rows, columns and values of the entries (broadcast views, C order)."""
         shape = (self.rows.shape[0], self.rows.shape[1], self.cols.shape[1])
         return (np.broadcast_to(self.rows[:, :, None], shape), np.broadcast_to(self.cols[:, None, :], shape),
-                np.broadcast_to(self.values, shape))
+                np.broadcast_to(self.entries(), shape))
 
 
 class BlockPattern:
@@ -120,8 +132,12 @@ class BlockPattern:
                 j = np.flatnonzero(count == c)
                 k = np.nonzero(mask[:, m[j]].T)[1].reshape(j.size, c)  # (run, entry) -> row k of the block
                 dense = c == mask.shape[0] and j.size == mask.shape[1]
-                groups.append((int(c), starts[:, j], None if dense else (k, m[j][:, None])))
-                _windows(indices, int(c))[starts[:, j]] = rows[:, None, :] if dense else rows[:, k]
+                spacing = _spacing(starts[:, j]) if dense else None
+                groups.append((int(c), starts[:, j], None if dense else (k, m[j][:, None]), spacing))
+                if spacing is None:
+                    _windows(indices, int(c))[starts[:, j]] = rows[:, None, :] if dense else rows[:, k]
+                else:
+                    _box(indices, int(c), *spacing, (rows.shape[0], j.size))[...] = rows[:, :, None]
             placement.append(groups)
         structure = [(b.rows, b.cols, mask) for b, mask in zip(blocks, masks)]
         return cls(shape, structure, placement, indptr, indices, drop_zeros)
@@ -140,13 +156,48 @@ class BlockPattern:
     def matrix(self, blocks: list[Block]) -> sp.csc_matrix:
         """The CSC matrix of ``blocks`` (the structure this pattern was built for, any values)."""
         blocks = [b for b in blocks if b.size]
-        dtype = np.result_type(*(b.values for b in blocks)) if blocks else np.float64
-        data = np.empty(self.indices.size, dtype)
-        for b, groups in zip(blocks, self._placement):
-            for width, starts, gather in groups:
-                _windows(data, width)[starts] = np.swapaxes(b.values, 1, 2) if gather is None \
-                    else b.values[:, gather[0], gather[1]]
+        data = np.empty(self.indices.size, _dtype(blocks))
+        for i, b in enumerate(blocks):
+            self.write(data, i, b.entries())
         return sp.csc_matrix((data, self.indices, self.indptr), shape=self.shape)
+
+    def write(self, data: NDArray, index: int, entries: NDArray) -> None:
+        """Place the entries ``(n_s, n_l, n_r)`` of block ``index`` in the CSC values ``data``."""
+        for width, starts, gather, _ in self._placement[index]:
+            _windows(data, width)[starts] = np.swapaxes(entries, 1, 2) if gather is None \
+                else entries[:, gather[0], gather[1]]
+
+    def box(self, index: int, data: NDArray) -> NDArray | None:
+        """The entries of block ``index`` as a writable view ``(n_s, n_l, n_r)`` of the CSC values ``data``, when
+        they are all stored and their runs are evenly spaced (:func:`_spacing`); else ``None``."""
+        groups = self._placement[index]
+        if len(groups) != 1 or groups[0][3] is None:
+            return None
+        width, starts, _, spacing = groups[0]
+        return _box(data, width, *spacing, starts.shape)
+
+
+def _spacing(starts: NDArray) -> tuple[int, int, int] | None:
+    """``(first, per_sample, per_column)`` when the run starts ``(n_s, n_r)`` of a block are
+    ``first + s · per_sample + m · per_column``, else ``None``."""
+    ns, nr = starts.shape
+    step_s = int(starts[1, 0] - starts[0, 0]) if ns > 1 else 0
+    step_c = int(starts[0, 1] - starts[0, 0]) if nr > 1 else 0
+    if not np.array_equal(starts, starts[0, 0] + step_s * np.arange(ns)[:, None] + step_c * np.arange(nr)):
+        return None
+    return int(starts[0, 0]), step_s, step_c
+
+
+def _box(out: NDArray, width: int, first: int, per_sample: int, per_column: int, shape: tuple[int, int]) -> NDArray:
+    """Writable view ``(n_s, width, n_r)`` of ``out``: the runs of ``width`` entries from ``first + s · per_sample
+    + m · per_column``."""
+    size = out.itemsize
+    return as_strided(out[first:], shape=(shape[0], width, shape[1]), strides=(per_sample * size, size,
+                                                                                per_column * size), writeable=True)
+
+
+#: Stencil entries summed in place per chunk of stencil columns (a few hundred kB, to stay in cache).
+_CHUNK = 1 << 16
 
 
 @dataclass(frozen=True)
@@ -179,8 +230,13 @@ class StencilPattern:
         self._structure = structure
         self._sums = sums
         self._stencils = stencils  # (rows, cols) of every class
-        self._masks = masks  # (n_l, n_r) of every class: the entries to store with drop_zeros
-        self._inner: BlockPattern | None = None
+        self._class_sums = [[s for s in sums if s.cls == c] for c in range(len(stencils))]
+        self._first = [_first_sums(class_sums, R.shape[1]) for class_sums, (R, _) in zip(self._class_sums, stencils)]
+        # the placement of the stencils: their structure alone (the masks with drop_zeros, else every entry)
+        shells = [Block(R, C, np.broadcast_to(np.zeros(()), (R.shape[0], R.shape[1], C.shape[1])))
+                  for R, C in stencils]
+        self._inner = BlockPattern.build(shells, shape, drop_zeros,
+                                         masks if drop_zeros else [np.ones(m.shape, bool) for m in masks])
 
     @property
     def indptr(self) -> NDArray:
@@ -233,7 +289,7 @@ class StencilPattern:
         members_c, where_c = col_tuples
         # classes: column tuples with the same width, stencil length and widths of the row tuples (a digest)
         signature = np.stack([width, length, n_pairs, np.bincount(pair_tup, (rank + 1) * pair_width, n_tup)], 1)
-        label = np.unique(signature, axis=0, return_inverse=True)[1].ravel()
+        label = _row_labels(signature)
         start = np.cumsum(sizes) - sizes
         for attempt in range(2):  # the second splits classes whose stencils interleave their tuples differently
             klass, at, members = _classes(label)
@@ -284,32 +340,92 @@ class StencilPattern:
                                                and np.array_equal(np.flatnonzero(_live(b)), zeros[1])))
                         for b, (r, c, zeros) in zip(blocks, self._structure)))
 
-    def stencil_blocks(self, blocks: list[Block]) -> list[Block]:
-        """The stencils of ``blocks`` (the structure this pattern was built for, any values)."""
-        blocks = [b for b in blocks if b.size]
-        dtype = np.result_type(*(b.values for b in blocks))
-        values = [np.zeros((R.shape[0], R.shape[1], C.shape[1]), dtype) for R, C in self._stencils]
-        for s in self._sums:
-            v = blocks[s.block].values[s.samples]
-            out = values[s.cls]
-            if isinstance(s.at, int):
-                out[s.at, s.rows] += v.sum(axis=0)
-            elif isinstance(s.at, slice):
-                out[s.at, s.rows] += v
-            elif np.unique(s.at).size == s.at.size:
-                out[s.at[:, None], s.rows] += v
-            else:  # some samples share a stencil, others not
-                rows = np.arange(out.shape[1])[s.rows]
-                np.add.at(out, (s.at[:, None], rows), v)
-        return [Block(R, C, v) for (R, C), v in zip(self._stencils, values)]
-
     def matrix(self, blocks: list[Block]) -> sp.csc_matrix:
-        """The CSC matrix of ``blocks`` (the structure this pattern was built for, any values)."""
-        stencils = self.stencil_blocks(blocks)
-        if self._inner is None:
-            self._inner = BlockPattern.build(stencils, self.shape, self.drop_zeros,
-                                             self._masks if self.drop_zeros else None)
-        return self._inner.matrix(stencils)
+        """The CSC matrix of ``blocks`` (the structure this pattern was built for, any values).
+
+        The stencils of a class whose entries are evenly spaced in the CSC values (:meth:`BlockPattern.box`) are
+        summed in place there, a chunk of stencil columns at a time while the chunk is in cache; the others are
+        summed into an array and then placed.
+        """
+        blocks = [b for b in blocks if b.size]
+        dtype = _dtype(blocks)
+        data = np.zeros(self._inner.indices.size, dtype)
+        for c, ((R, C), sums) in enumerate(zip(self._stencils, self._class_sums)):
+            box = self._inner.box(c, data)
+            if box is None:
+                out = np.zeros((R.shape[0], R.shape[1], C.shape[1]), dtype)
+                _add_sums(out, sums, blocks)
+                self._inner.write(data, c, out)
+            elif self._first[c] is not None and all(_constant_factors(blocks[s.block]) for s in sums):
+                _sum_in_place(box, *self._first[c], blocks)
+            elif all(isinstance(s.at, slice) for s in sums):
+                width = max(1, _CHUNK // R.size)
+                for j in range(0, C.shape[1], width):
+                    _add_sums(box[:, :, j:j + width], sums, blocks, slice(j, j + width))
+            else:
+                _add_sums(box, sums, blocks)
+        return sp.csc_matrix((data, self._inner.indices, self._inner.indptr), shape=self.shape)
+
+
+def _first_sums(sums: list[_Sum], n_rows: int) -> tuple[list[_Sum], list[_Sum]] | None:
+    """The sums of one class split into those that come first on all their stencil rows (so they hold distinct
+    rows) and the others, each in their order; ``None`` unless every sum is on a slice of stencils."""
+    if not all(isinstance(s.at, slice) for s in sums):
+        return None
+    seen = np.zeros(n_rows, bool)
+    first: list[_Sum] = []
+    rest: list[_Sum] = []
+    for s in sums:
+        (rest if seen[s.rows].any() else first).append(s)
+        seen[s.rows] = True
+    return first, rest
+
+
+def _constant_factors(block: Block) -> bool:
+    """Whether the values of ``block`` are the same on every sample and, with its weights, finite."""
+    return block.values.strides[0] == 0 and bool(np.all(np.isfinite(block.values[0]))) and (
+        block.weights is None or bool(np.all(np.isfinite(block.weights))))
+
+
+def _sum_in_place(box: NDArray, first: list[_Sum], rest: list[_Sum], blocks: list[Block]) -> None:
+    """The stencils ``box`` ``(n_m, n_l, n_r)`` of one class whose blocks have constant values
+    (:func:`_constant_factors`), one stencil column at a time: the first sums on their rows together are the outer
+    product of per-entry weights ``W (n_m, n_l)`` and the column of a matrix ``P (n_l, n_r)`` of their values
+    (zero on the rows and stencils they do not reach), written at once; the other sums are added to it in order.
+    Every entry is then the sum of its products ``w_s · v`` in the order of the sums (a ``W · 0`` start changes
+    no value, only the sign of a zero)."""
+    n_m, n_l, n_r = box.shape
+    weights = [blocks[s.block].weights for s in first if blocks[s.block].weights is not None]
+    W = np.zeros((n_m, n_l), np.result_type(*weights, np.float64))
+    P = np.zeros((n_l, n_r), box.dtype)
+    for s in first:
+        block = blocks[s.block]
+        W[s.at, s.rows] = 1.0 if block.weights is None else block.weights[s.samples][:, None]
+        P[s.rows] = block.values[0]
+    later = [(s, blocks[s.block]) for s in rest]
+    later = [(s.at, s.rows, None if b.weights is None else b.weights[s.samples][:, None], b.values[0])
+             for s, b in later]
+    for j in range(n_r):
+        plane = box[:, :, j]
+        np.multiply(W, P[:, j], out=plane)
+        for at, rows, w, v in later:
+            plane[at, rows] += v[:, j] if w is None else w * v[:, j]
+
+
+def _add_sums(out: NDArray, sums: list[_Sum], blocks: list[Block], columns: slice = slice(None)) -> None:
+    """Add the entries of ``sums`` (of one class), in their order, to the stencils ``out`` (the stencil columns
+    ``columns`` of the class)."""
+    for s in sums:
+        v = blocks[s.block].entries(s.samples, columns)
+        if isinstance(s.at, int):
+            out[s.at, s.rows] += v.sum(axis=0)
+        elif isinstance(s.at, slice):
+            out[s.at, s.rows] += v
+        elif np.unique(s.at).size == s.at.size:
+            out[s.at[:, None], s.rows] += v
+        else:  # some samples share a stencil, others not
+            rows = np.arange(out.shape[1])[s.rows]
+            np.add.at(out, (s.at[:, None], rows), v)
 
 
 def _tuples(arrays: list[NDArray[np.intp]], n: int) -> tuple[NDArray[np.int64], NDArray[np.int64]] | None:
@@ -331,12 +447,27 @@ def _tuples(arrays: list[NDArray[np.intp]], n: int) -> tuple[NDArray[np.int64], 
     if not all(np.array_equal(code[a], a[:, :1] * span + np.arange(a.shape[1]))
                and np.all(width[a[:, 0]] == a.shape[1]) for a in unique):
         return None
+    # tuples in order of their first index, each in its order: index i goes to the start of its tuple plus its
+    # position in it (no sort)
     used = np.flatnonzero(code >= 0)
-    members = used[np.argsort(code[used], kind="stable")]
-    first = np.flatnonzero(code[members] % span == 0)
+    start = np.cumsum(width) - width
+    members = np.empty(used.size, np.int64)
+    members[start[code[used] // span] + code[used] % span] = used
     where = np.zeros(n, np.int64)
-    where[members[first]] = first
+    firsts = np.flatnonzero(width)
+    where[firsts] = start[firsts]
     return members, where
+
+
+def _row_labels(a: NDArray) -> NDArray[np.intp]:
+    """Labels ``0 …`` of the rows of an array ``(n, k)`` of non-negative integers (of any type), equal for equal
+    rows, in the lexicographic order of the rows (``np.unique(a, axis=0)``'s, through one integer key when it
+    fits)."""
+    sizes = [int(col.max()) + 1 if col.size else 1 for col in a.T]
+    if np.prod(np.array(sizes, dtype=float)) >= 2.0 ** 62:
+        return np.unique(a, axis=0, return_inverse=True)[1].ravel()
+    key = np.ravel_multi_index(tuple(a.T.astype(np.int64)), sizes)
+    return np.unique(key, return_inverse=True)[1].ravel()
 
 
 def _classes(label: NDArray[np.intp]) -> tuple[NDArray[np.intp], NDArray[np.intp], list[NDArray[np.intp]]]:
@@ -365,17 +496,52 @@ def _mask(block: Block, drop_zeros: bool) -> NDArray[np.bool_]:
     shape = block.values.shape[1:]
     if not drop_zeros:
         return np.ones(shape, bool)
-    values = block.values[:1] if block.values.strides[0] == 0 else block.values
+    if block.weights is not None and _factored_zeros(block):
+        live = block.weights != 0
+        if not live.any():
+            return np.zeros(shape, bool)
+        values = block.values[:1] if block.values.strides[0] == 0 else block.values[live]
+    else:
+        values = block.entries()
+        values = values[:1] if values.strides[0] == 0 else values
     first = values[0] != 0
     return first if first.all() else np.any(values != 0, axis=0)  # no zero on the first sample: all stored
 
 
 def _live(block: Block) -> NDArray[np.bool_]:
     """``(n_s,)``: the samples of ``block`` with a nonzero value."""
-    values = block.values
+    if block.weights is None or not _factored_zeros(block):
+        return _live_values(block.entries())
+    return (block.weights != 0) & _live_values(block.values)
+
+
+def _factored_zeros(block: Block) -> bool:
+    """Whether an entry ``w_s · v_skm`` of ``block`` is zero exactly when ``w_s`` or ``v_skm`` is: finite factors
+    whose smallest nonzero magnitudes (of real and imaginary parts) have a product that does not underflow."""
+    values = block.values[:1] if block.values.strides[0] == 0 else block.values
+    smallest = []
+    for factor in (block.weights, values):
+        parts = np.abs(np.stack([factor.real, factor.imag])) if np.iscomplexobj(factor) else np.abs(factor)
+        if not np.all(np.isfinite(parts)):
+            return False
+        nonzero = parts[parts != 0]
+        if not nonzero.size:
+            return True
+        smallest.append(nonzero.min())
+    return bool(smallest[0] * smallest[1] >= np.finfo(np.result_type(*smallest)).tiny)
+
+
+def _live_values(values: NDArray) -> NDArray[np.bool_]:
+    """``(n_s,)``: the samples of ``values`` ``(n_s, n_l, n_r)`` with a nonzero entry."""
     if values.strides[0] == 0:
         return np.full(values.shape[0], bool(np.any(values[0])))
     return np.any(values.reshape(values.shape[0], -1), axis=1)  # truth of the values: no temporary array
+
+
+def _dtype(blocks: list[Block]) -> np.dtype:
+    """The type of the entries of ``blocks``, weights applied."""
+    factors = [b.values for b in blocks] + [b.weights for b in blocks if b.weights is not None]
+    return np.result_type(*factors) if factors else np.dtype(np.float64)
 
 
 def _concat(parts: list[NDArray]) -> NDArray:
