@@ -89,11 +89,12 @@ class BlockPattern:
 
     @classmethod
     def build(cls, blocks: list[Block], shape: tuple[int, int], drop_zeros: bool = False,
-              masks: list[NDArray[np.bool_]] | None = None) -> BlockPattern | None:
+              masks: list[NDArray[np.bool_]] | None = None, single_runs: bool = False) -> BlockPattern | None:
         """The placement, or ``None`` when runs of a column overlap or a block's rows do not increase.
 
         ``masks`` (with ``drop_zeros``): the ``(n_l, n_r)`` entries of each block to store, instead of those
-        nonzero on some sample.
+        nonzero on some sample. ``single_runs``: the caller knows that no column receives two runs (stencils),
+        so each run starts its column and nothing is sorted.
         """
         if masks is None:
             blocks = [b for b in blocks if b.size]
@@ -107,20 +108,25 @@ class BlockPattern:
         held = [np.flatnonzero(mask.any(axis=0)) for mask in masks]
         counts = [mask[:, m].sum(axis=0) for mask, m in zip(masks, held)]
         col = _concat([b.cols[:, m].ravel() for b, m in zip(blocks, held)])
-        first = _concat([b.rows[:, mask[:, m].argmax(axis=0)].ravel() for b, mask, m in zip(blocks, masks, held)])
-        last = _concat([b.rows[:, mask.shape[0] - 1 - mask[::-1, m].argmax(axis=0)].ravel()
-                        for b, mask, m in zip(blocks, masks, held)])
         length = _concat([np.tile(c, b.rows.shape[0]) for b, c in zip(blocks, counts)])
-        order = np.argsort(col.astype(np.int64) * n_rows + first)
-        col_s, first_s, last_s = col[order], first[order], last[order]
-        if np.any((col_s[1:] == col_s[:-1]) & (last_s[:-1] >= first_s[1:])):
-            return None
+        if not single_runs:
+            first = _concat([b.rows[:, mask[:, m].argmax(axis=0)].ravel()
+                             for b, mask, m in zip(blocks, masks, held)])
+            last = _concat([b.rows[:, mask.shape[0] - 1 - mask[::-1, m].argmax(axis=0)].ravel()
+                            for b, mask, m in zip(blocks, masks, held)])
+            order = np.argsort(col.astype(np.int64) * n_rows + first)
+            col_s, first_s, last_s = col[order], first[order], last[order]
+            if np.any((col_s[1:] == col_s[:-1]) & (last_s[:-1] >= first_s[1:])):
+                return None
         nnz = int(length.sum())
         itype = np.int32 if max(nnz, n_rows, n_cols) < np.iinfo(np.int32).max else np.int64
-        start = np.empty(order.size, np.int64)
-        start[order] = np.cumsum(length[order]) - length[order]
         indptr = np.zeros(n_cols + 1, itype)
         np.cumsum(np.bincount(col, weights=length, minlength=n_cols).astype(itype), out=indptr[1:])
+        if single_runs:
+            start = indptr[col].astype(np.int64)
+        else:
+            start = np.empty(order.size, np.int64)
+            start[order] = np.cumsum(length[order]) - length[order]
         indices = np.empty(nnz, itype)
         placement, at = [], 0
         for b, mask, m, count in zip(blocks, masks, held, counts):
@@ -236,7 +242,8 @@ class StencilPattern:
         shells = [Block(R, C, np.broadcast_to(np.zeros(()), (R.shape[0], R.shape[1], C.shape[1])))
                   for R, C in stencils]
         self._inner = BlockPattern.build(shells, shape, drop_zeros,
-                                         masks if drop_zeros else [np.ones(m.shape, bool) for m in masks])
+                                         masks if drop_zeros else [np.ones(m.shape, bool) for m in masks],
+                                         single_runs=True)
 
     @property
     def indptr(self) -> NDArray:
@@ -258,7 +265,9 @@ class StencilPattern:
             return None
         # the block samples that hold a nonzero (with drop_zeros): a sample that is zero everywhere, e.g. a node
         # of zero quadrature weight, adds nothing and must not make its variables look coupled
-        live = [np.flatnonzero(_live(b)) if drop_zeros else np.arange(b.rows.shape[0]) for b in blocks]
+        factored = [_factored_zeros(b) for b in blocks]
+        live = [np.flatnonzero(_live(b, f)) if drop_zeros else np.arange(b.rows.shape[0])
+                for b, f in zip(blocks, factored)]
         sizes = np.array([idx.size for idx in live])
         c_first = _concat([b.cols[idx, 0] for b, idx in zip(blocks, live)]).astype(np.int64)
         r_first = _concat([b.rows[idx, 0] for b, idx in zip(blocks, live)]).astype(np.int64)
@@ -309,7 +318,7 @@ class StencilPattern:
                     label[members[c]] = label.max() + 1 + sub
         position = [np.argsort(o) for o in order]  # stencil row (tuple order) -> its place among sorted rows
         sums, masks = [], [np.zeros((R.shape[1], C.shape[1]), bool) for R, C in stencils]
-        block_masks = [_mask(block, drop_zeros) for block in blocks]
+        block_masks = [_mask(block, drop_zeros, f) for block, f in zip(blocks, factored)]
         for b, (block, mask) in enumerate(zip(blocks, block_masks)):
             if not sizes[b]:
                 continue
@@ -435,7 +444,7 @@ def _tuples(arrays: list[NDArray[np.intp]], n: int) -> tuple[NDArray[np.int64], 
     Returns ``(members, where)``: the indices tuple after tuple, each in its order, and for the first index
     ``f`` of a tuple ``where[f]``, the position of its tuple in ``members``.
     """
-    unique = list({(a.__array_interface__["data"][0], a.shape, a.strides): a for a in arrays}.values())
+    unique = _distinct_rows(arrays)
     if any(a.size and (a.min() < 0 or a.max() >= n) for a in unique):
         return None
     span = max(a.shape[1] for a in unique) + 1
@@ -457,6 +466,22 @@ def _tuples(arrays: list[NDArray[np.intp]], n: int) -> tuple[NDArray[np.int64], 
     firsts = np.flatnonzero(width)
     where[firsts] = start[firsts]
     return members, where
+
+
+def _distinct_rows(arrays: list[NDArray]) -> list[NDArray]:
+    """``arrays`` without repeats and without those whose rows are rows of another one in memory (the views
+    ``x[:-1]``, ``x[1:]`` of a layout array ``x``): the same rows, read once."""
+    unique = list({(a.__array_interface__["data"][0], a.shape, a.strides): a for a in arrays}.values())
+    address = [a.__array_interface__["data"][0] for a in unique]
+
+    def inside(i: int, j: int) -> bool:  # every row of unique[i] is a row of unique[j]
+        a, b = unique[i], unique[j]
+        if i == j or a.dtype != b.dtype or a.strides != b.strides or a.shape[1] != b.shape[1] or b.strides[0] <= 0:
+            return False
+        row, rest = divmod(address[i] - address[j], b.strides[0])
+        return rest == 0 and 0 <= row and row + a.shape[0] <= b.shape[0]
+
+    return [a for i, a in enumerate(unique) if not any(inside(i, j) for j in range(len(unique)))]
 
 
 def _row_labels(a: NDArray) -> NDArray[np.intp]:
@@ -491,12 +516,13 @@ def _as_slice(index: NDArray[np.intp]) -> slice | NDArray[np.intp]:
     return index
 
 
-def _mask(block: Block, drop_zeros: bool) -> NDArray[np.bool_]:
-    """``(n_l, n_r)``: the entries of ``block`` to store (nonzero on some sample, or all)."""
+def _mask(block: Block, drop_zeros: bool, factored: bool | None = None) -> NDArray[np.bool_]:
+    """``(n_l, n_r)``: the entries of ``block`` to store (nonzero on some sample, or all); ``factored``: the
+    value of :func:`_factored_zeros` when known."""
     shape = block.values.shape[1:]
     if not drop_zeros:
         return np.ones(shape, bool)
-    if block.weights is not None and _factored_zeros(block):
+    if _factored_zeros(block) if factored is None else factored:
         live = block.weights != 0
         if not live.any():
             return np.zeros(shape, bool)
@@ -508,27 +534,33 @@ def _mask(block: Block, drop_zeros: bool) -> NDArray[np.bool_]:
     return first if first.all() else np.any(values != 0, axis=0)  # no zero on the first sample: all stored
 
 
-def _live(block: Block) -> NDArray[np.bool_]:
-    """``(n_s,)``: the samples of ``block`` with a nonzero value."""
-    if block.weights is None or not _factored_zeros(block):
+def _live(block: Block, factored: bool | None = None) -> NDArray[np.bool_]:
+    """``(n_s,)``: the samples of ``block`` with a nonzero value (``factored`` as for :func:`_mask`)."""
+    if not (_factored_zeros(block) if factored is None else factored):
         return _live_values(block.entries())
     return (block.weights != 0) & _live_values(block.values)
 
 
 def _factored_zeros(block: Block) -> bool:
-    """Whether an entry ``w_s · v_skm`` of ``block`` is zero exactly when ``w_s`` or ``v_skm`` is: finite factors
-    whose smallest nonzero magnitudes (of real and imaginary parts) have a product that does not underflow."""
-    values = block.values[:1] if block.values.strides[0] == 0 else block.values
-    smallest = []
-    for factor in (block.weights, values):
-        parts = np.abs(np.stack([factor.real, factor.imag])) if np.iscomplexobj(factor) else np.abs(factor)
-        if not np.all(np.isfinite(parts)):
-            return False
-        nonzero = parts[parts != 0]
-        if not nonzero.size:
-            return True
-        smallest.append(nonzero.min())
-    return bool(smallest[0] * smallest[1] >= np.finfo(np.result_type(*smallest)).tiny)
+    """Whether ``block`` has weights and an entry ``w_s · v_skm`` is zero exactly when ``w_s`` or ``v_skm`` is:
+    finite factors whose smallest nonzero magnitudes have a product that does not underflow."""
+    if block.weights is None:
+        return False
+    low = [_smallest_magnitude(f) for f in (block.weights, block.values[:1] if block.values.strides[0] == 0
+                                            else block.values)]
+    if None in low:
+        return False
+    return bool(low[0] * low[1] >= np.finfo(np.result_type(*low)).tiny) if np.isfinite(low[0] * low[1]) else True
+
+
+def _smallest_magnitude(a: NDArray) -> np.floating | None:
+    """The smallest nonzero magnitude of the real and imaginary parts of ``a`` (``inf`` when all are zero), or
+    ``None`` when one is not finite."""
+    parts = np.abs(np.stack([a.real, a.imag])) if np.iscomplexobj(a) else np.abs(a)
+    if not np.isfinite(parts.max(initial=0.0)):
+        return None
+    low = parts.min(initial=np.inf)
+    return low if low > 0 else parts.min(where=parts > 0, initial=np.inf)
 
 
 def _live_values(values: NDArray) -> NDArray[np.bool_]:
