@@ -2,6 +2,11 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import multiprocessing
+import os
+from collections.abc import Iterator
+from concurrent.futures import Executor, ProcessPoolExecutor
 from typing import Any
 
 import numpy as np
@@ -16,8 +21,8 @@ from ..codesign.simultaneous import default_nlp_method
 from ..errors import RailModelsError
 from .argtypes import integer, number
 
-__all__ = ["NLP_SOLVERS", "QUICK", "add_study_options", "config_from_args", "print_table", "skipped_cases",
-           "study_data", "table"]
+__all__ = ["NLP_SOLVERS", "QUICK", "add_study_options", "config_from_args", "nlp_executor", "print_table",
+           "skipped_cases", "study_data", "table"]
 
 QUICK = {"nt": 41, "horizon": 0.4}
 NLP_SOLVERS = ("ipopt", "trust-constr")
@@ -77,7 +82,35 @@ def add_study_options(p: argparse.ArgumentParser, nlp: bool = True) -> None:
                        help="skip the simultaneous NLP cases (S1 simultaneous, S2, S3): QP cases only")
         p.add_argument("--nlp-solver", choices=NLP_SOLVERS, default=None,
                        help="optimizer of the NLP cases (default: ipopt when installed, else trust-constr)")
+        p.add_argument("--workers", type=integer(1, 256), default=None,
+                       help="processes for the NLP solves (every NLP case from each of its starts; default: the "
+                            "number of CPUs; 1: in this process)")
     p.add_argument("--no-plot", action="store_true", help="do not write the PNG figures")
+
+
+#: BLAS / OpenMP thread counts set to 1 in the NLP worker processes (each solve is one process's work)
+_THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+@contextlib.contextmanager
+def nlp_executor(args: argparse.Namespace) -> Iterator[Executor | None]:
+    """A pool of ``--workers`` processes for the NLP solves, each with one BLAS thread so that the workers do not
+    compete for the cores, or ``None`` (solve in this process) for one worker or ``--no-nlp``."""
+    workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
+    if args.no_nlp or workers <= 1:
+        yield None
+        return
+    saved = {name: os.environ.get(name) for name in _THREAD_VARIABLES}
+    os.environ.update({name: "1" for name in _THREAD_VARIABLES})  # inherited by the spawned workers
+    try:
+        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+            yield pool
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
 
 
 def _force_bound_factor(args: argparse.Namespace) -> float | None:

@@ -8,7 +8,7 @@ from typing import Any
 
 from ..codesign.figures import write_study_figures
 from ..codesign.studies import secondary_study
-from .options import add_study_options, config_from_args, print_table, skipped_cases, study_data
+from .options import add_study_options, config_from_args, nlp_executor, print_table, skipped_cases, study_data
 from .output import write_json
 from .registry import Subcommand, register
 
@@ -18,7 +18,8 @@ def _run(args: argparse.Namespace) -> dict[str, Any]:
     cfg = config_from_args(args)
     start = time.perf_counter()
     skipped = skipped_cases(args, ("S1_simultaneous", "S2", "S3"))
-    cases = secondary_study(cfg, nlp=not args.no_nlp, verbose=0 if args.quiet else 1)
+    with nlp_executor(args) as executor:
+        cases = secondary_study(cfg, nlp=not args.no_nlp, verbose=0 if args.quiet else 1, executor=executor)
     data = study_data(cfg, cases, "S", time.perf_counter() - start)
     data["cases"].update(skipped)
     write_json(out / "results.json", data)

@@ -25,7 +25,7 @@ from typing import Any
 
 from ..codesign.figures import write_table_figures
 from ..codesign.studies import PRIMARY_TABLE_PREFIX, primary_table
-from .options import add_study_options, config_from_args, print_table, skipped_cases, study_data
+from .options import add_study_options, config_from_args, nlp_executor, print_table, skipped_cases, study_data
 from .output import write_json
 from .registry import Subcommand, register
 
@@ -55,7 +55,9 @@ def _runner(model: str):
         cfg = config_from_args(args, model)
         start = time.perf_counter()
         skipped = skipped_cases(args, (f"{prefix}1_simultaneous", f"{prefix}2", f"{prefix}3"))
-        cases = primary_table(cfg, nlp=not args.no_nlp, mr=not args.no_mr, verbose=0 if args.quiet else 1)
+        with nlp_executor(args) as executor:
+            cases = primary_table(cfg, nlp=not args.no_nlp, mr=not args.no_mr, verbose=0 if args.quiet else 1,
+                                  executor=executor)
         data = study_data(cfg, cases, prefix, time.perf_counter() - start)
         data["cases"].update(skipped)
         data["table"] = title

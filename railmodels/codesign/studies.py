@@ -18,7 +18,9 @@ Cases of Table 4.3 (plant ``θ = (k_sx, k_sy, k_sz)`` in the plant box of the co
 * **S1 nested**: a log-grid stage over the plant box, then L-BFGS-B over ``log θ`` with exact envelope
   gradients from the reference plant and the best grid points; inner certified QP (:func:`nested_study`);
 * **S1 simultaneous**, **S2** (linear semi-active dampers), **S3** (MR dampers): one NLP over states, controls
-  and plant each, started from the reference plant and from the S1 nested plant; the better is kept.
+  and plant each, started from the reference plant and from the S1 nested plant; the better is kept. These
+  solves are independent of one another and may run on an executor (a process pool: the ``--workers`` of
+  ``rail-codesign``).
 
 Orderings that hold on every mesh by construction (:mod:`railmodels.codesign.orderings`):
 
@@ -36,6 +38,7 @@ import sys
 import time
 from dataclasses import dataclass, replace
 from collections.abc import Sequence
+from concurrent.futures import Executor
 from typing import Any
 
 import numpy as np
@@ -209,7 +212,8 @@ def _reconcile(cfg: StudyConfig, active: PlantProblem, cases: dict[str, CaseResu
 
 
 def plant_study(cfg: StudyConfig, plant: Sequence[str], theta_ref: Sequence[float], labels: dict[str, str],
-                nlp: bool = True, metrics: bool = True, verbose: int = 0) -> dict[str, CaseResult]:
+                nlp: bool = True, metrics: bool = True, verbose: int = 0,
+                executor: Executor | None = None) -> dict[str, CaseResult]:
     """One co-design table: passive reference, open-loop control, nested QP co-design and the simultaneous NLPs.
 
     ``labels`` maps the roles ``passive, olc, nested, simultaneous, damper, mr`` to case names (e.g. ``S5, S4,
@@ -219,9 +223,11 @@ def plant_study(cfg: StudyConfig, plant: Sequence[str], theta_ref: Sequence[floa
     started from the reference plant and from the nested optimum (:func:`nested_study`), the better kept;
     then :func:`_reconcile` makes the nested result no worse than any of them. ``metrics``: the measures of
     :func:`~railmodels.codesign.metrics.case_metrics` for every solved case, in ``extra["metrics"]``.
-    ``verbose``: 0 silent, 1 one line per case and the optimizers' progress on stderr.
+    ``verbose``: 0 silent, 1 one line per case and the optimizers' progress on stderr. ``executor``: runs the
+    NLP solves (every case from every start) as tasks, e.g. on a ``ProcessPoolExecutor``; the results are the
+    same as in this process (the default).
     """
-    cases = _plant_cases(cfg, plant, theta_ref, labels, nlp, verbose)
+    cases = _plant_cases(cfg, plant, theta_ref, labels, nlp, verbose, executor)
     if metrics:
         for name, case in cases.items():
             if case.solution is not None and case.status in ("optimal", "optimal_inaccurate"):
@@ -232,9 +238,9 @@ def plant_study(cfg: StudyConfig, plant: Sequence[str], theta_ref: Sequence[floa
 
 
 def _plant_cases(cfg: StudyConfig, plant: Sequence[str], theta_ref: Sequence[float], labels: dict[str, str],
-                 nlp: bool, verbose: int) -> dict[str, CaseResult]:
+                 nlp: bool, verbose: int, executor: Executor | None) -> dict[str, CaseResult]:
     cases: dict[str, CaseResult] = {}
-    passive = PlantProblem(cfg, "passive", plant)
+    passive_cfg, passive = cfg, PlantProblem(cfg, "passive", plant)
     derive_bound = cfg.force_bound_factor is not None and cfg.force_bound is None
     derive_stroke = cfg.stroke_bound_factor is not None and cfg.stroke_bound is None
     if "passive" in labels or derive_bound or derive_stroke:
@@ -268,23 +274,60 @@ def _plant_cases(cfg: StudyConfig, plant: Sequence[str], theta_ref: Sequence[flo
     if not nlp:
         return _with_bounds(cases, cfg)
     nlp_roles = [role for role in ("simultaneous", "damper", "mr") if role in labels]
+    starts = _nlp_starts(np.clip(theta_ref, *cfg.plant_box(plant)), nested)
+    jobs = [_NLPJob(role, labels[role], label, theta) for role in nlp_roles for label, theta in starts]
+    order = sorted(range(len(jobs)), key=lambda i: jobs[i].role != "mr")  # the longest (MR) first on a pool
+    run = _NLPRun(passive_cfg, cfg, tuple(plant), nested, verbose)
+    solved = dict(zip(order, dtqp.codesign.sweep(run, [jobs[i] for i in order], executor=executor,
+                                                 verbose=int(verbose >= 1), label="NLP solves")))
     for role in nlp_roles:
-        name = labels[role]
         best = None
-        for start_label, theta_start in _nlp_starts(np.clip(theta_ref, *cfg.plant_box(plant)), nested):
-            result = _solve_nlp_case(name, role, cfg, plant, theta_start, passive, active, nested, verbose)
-            if result.status == "optimal_inaccurate" and role != "mr":
-                result = _polish(name, role, cfg, plant, result, verbose)
-            result.extra["start"] = start_label
-            _progress(verbose, f"{name} from the {start_label} plant: {result.objective:.6e} ({result.status}, "
+        for i, job in enumerate(jobs):
+            if job.role != role:
+                continue
+            result = solved[i]
+            _progress(verbose, f"{job.name} from the {job.start} plant: {result.objective:.6e} ({result.status}, "
                                f"{result.solve_time:.1f} s)")
             if best is not None:
                 result.extra["other_starts"] = [*best.extra.pop("other_starts", []), _summary(best)]
             best = _better(best, result)
-        cases[name] = best
+        cases[labels[role]] = best
     if nested is not None:
         _reconcile(cfg, active, cases, labels["nested"], [labels[r] for r in nlp_roles], verbose)
     return _with_bounds(cases, cfg)
+
+
+@dataclass(frozen=True)
+class _NLPJob:
+    """One NLP solve of a study: the case's role and name, and the label and plant of its start."""
+
+    role: str
+    name: str
+    start: str
+    theta: NDArray
+
+
+@dataclass(frozen=True)
+class _NLPRun:
+    """Solves an :class:`_NLPJob` (picklable, so the solves of a study can run on a process pool): the passive
+    car on ``passive_cfg`` (the configuration before the derived bounds), the active car and the NLP on
+    ``cfg``."""
+
+    passive_cfg: StudyConfig
+    cfg: StudyConfig
+    plant: tuple[str, ...]
+    nested: CaseResult | None
+    verbose: int
+
+    def __call__(self, job: _NLPJob) -> CaseResult:
+        cfg, plant = self.cfg, list(self.plant)
+        passive, active = PlantProblem(self.passive_cfg, "passive", plant), PlantProblem(cfg, "active", plant)
+        result = _solve_nlp_case(job.name, job.role, cfg, plant, job.theta, passive, active, self.nested,
+                                 self.verbose)
+        if result.status == "optimal_inaccurate" and job.role != "mr":
+            result = _polish(job.name, job.role, cfg, plant, result, self.verbose)
+        result.extra["start"] = job.start
+        return result
 
 
 def _with_bounds(cases: dict[str, CaseResult], cfg: StudyConfig) -> dict[str, CaseResult]:
@@ -399,12 +442,13 @@ PRIMARY_TABLE_PREFIX = {"7dof": "P", "17dof": "G"}
 
 
 def secondary_study(cfg: StudyConfig | None = None, nlp: bool = True, metrics: bool = True,
-                    verbose: int = 0) -> dict[str, CaseResult]:
+                    verbose: int = 0, executor: Executor | None = None) -> dict[str, CaseResult]:
     """Table 4.3 (plant ``k_sx, k_sy, k_sz``): S5, S4, S1 nested, S1 simultaneous, S2 and S3, from the reference
-    plant."""
+    plant (``executor``: see :func:`plant_study`)."""
     cfg = cfg or StudyConfig()
     theta_ref = [THESIS_REFERENCE_SECONDARY[n] for n in SECONDARY]
-    return plant_study(cfg, SECONDARY, theta_ref, case_labels("S"), nlp=nlp, metrics=metrics, verbose=verbose)
+    return plant_study(cfg, SECONDARY, theta_ref, case_labels("S"), nlp=nlp, metrics=metrics, verbose=verbose,
+                       executor=executor)
 
 
 def reference_primary(cfg: StudyConfig) -> list[float]:
@@ -414,15 +458,17 @@ def reference_primary(cfg: StudyConfig) -> list[float]:
 
 
 def primary_table(cfg: StudyConfig, nlp: bool = True, mr: bool = True, metrics: bool = True,
-                  verbose: int = 0) -> dict[str, CaseResult]:
+                  verbose: int = 0, executor: Executor | None = None) -> dict[str, CaseResult]:
     """The Table 4.1 (``cfg.model == "7dof"``) or 4.2 (``"17dof"``) cases, from the vehicle's primary plant.
 
-    ``nlp=False`` skips the simultaneous NLPs (P1/G1 simultaneous, P2/G2, P3/G3); ``mr=False`` only the MR one.
+    ``nlp=False`` skips the simultaneous NLPs (P1/G1 simultaneous, P2/G2, P3/G3); ``mr=False`` only the MR one;
+    ``executor``: see :func:`plant_study`.
     """
     labels = case_labels(PRIMARY_TABLE_PREFIX[cfg.model])
     if not mr:
         labels.pop("mr")
-    return plant_study(cfg, PRIMARY, reference_primary(cfg), labels, nlp=nlp, metrics=metrics, verbose=verbose)
+    return plant_study(cfg, PRIMARY, reference_primary(cfg), labels, nlp=nlp, metrics=metrics, verbose=verbose,
+                       executor=executor)
 
 
 def mr_secondary_case(cfg: StudyConfig | None = None, verbose: int = 0) -> CaseResult:

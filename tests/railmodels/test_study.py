@@ -2,6 +2,9 @@
 from __future__ import annotations
 
 import json
+import multiprocessing
+import pickle
+from concurrent.futures import Executor, ProcessPoolExecutor
 
 import numpy as np
 import pytest
@@ -139,9 +142,9 @@ def test_nlp_solver_option_is_checked(tmp_path, monkeypatch, capsys):
     assert exc.value.code == 2
 
 
-def _full_study_orderings(cfg: StudyConfig) -> None:
+def _full_study_orderings(cfg: StudyConfig, executor: Executor | None = None) -> None:
     pytest.importorskip("cyipopt")
-    cases = secondary_study(cfg)
+    cases = secondary_study(cfg, executor=executor)
     assert set(cases) == {"S5", "S4", "S1_nested", "S1_simultaneous", "S2", "S3"}
     assert all(c.status == "optimal" for c in cases.values()), {n: c.status for n, c in cases.items()}
     checks = check_orderings(cases)
@@ -152,7 +155,23 @@ def _full_study_orderings(cfg: StudyConfig) -> None:
 
 
 def test_every_case_solves_and_every_ordering_holds_on_a_small_steady_state():
-    _full_study_orderings(StudyConfig.steady_state(nt=21))
+    """On a pool of two processes, as ``rail-codesign study`` runs the NLP solves."""
+    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
+        _full_study_orderings(StudyConfig.steady_state(nt=21), pool)
+
+
+def test_an_nlp_solve_of_the_study_is_the_same_in_a_worker_process():
+    pytest.importorskip("cyipopt")
+    from railmodels.codesign.studies import _NLPJob, _NLPRun
+    cfg = StudyConfig(nt=21, horizon=0.2)
+    theta = np.array([THESIS_REFERENCE_SECONDARY[n] for n in SECONDARY])
+    job, run = _NLPJob("simultaneous", "S1_simultaneous", "reference", theta), _NLPRun(cfg, cfg, SECONDARY, None, 0)
+    here = run(job)
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        there = pool.submit(pickle.loads(pickle.dumps(run)), pickle.loads(pickle.dumps(job))).result()
+    assert there.status == here.status == "optimal" and there.extra["start"] == "reference"
+    assert there.objective == here.objective and there.plant == here.plant
+    assert np.array_equal(there.solution.X, here.solution.X)
 
 
 @pytest.mark.slow
