@@ -69,12 +69,12 @@ class StudyConfig:
     bounds : plant bounds, ``"thesis"`` (``STIFFNESS_BOUNDS``) or ``"physical"`` (:mod:`railmodels.codesign.bounds`).
     force_bound_factor : when given (and ``force_bound`` is not), the actuators of the active cases are bounded
         by this factor times the peak force of the slot elements (spring and damper) of the passive reference car
-        on the study mesh — the thesis' bounds "based on simulations of the passive system".
+        on the study mesh after the ``warmup`` — the thesis' bounds "based on simulations of the passive system".
     stroke_bound : slot stroke limit [m]: the relative displacement across every slot of the controlled cases stays
         within ``±stroke_bound`` at every node (``None``: free; :func:`~railmodels.codesign.bounds.stroke_constraints`).
     stroke_bound_factor : when given (and ``stroke_bound`` is not), the stroke bound is this factor times the
-        largest slot stroke of the passive reference car on the study mesh — the thesis' state bounds "based on
-        simulations of the passive system".
+        largest slot stroke of the passive reference car on the study mesh after the ``warmup`` — the thesis'
+        state bounds "based on simulations of the passive system".
     min_critical_speed : when given [m/s], nested co-design keeps the designed plant stable with its actuators
         off at this speed: largest real part of its oscillatory eigenvalues ``≤ −STABILITY_MARGIN``.
     initial : ``"rest"`` — the vehicle at rest in the track frame at ``t = 0``, ``ξ(0) = 0`` (the thesis' start,

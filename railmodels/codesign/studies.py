@@ -248,13 +248,16 @@ def _plant_cases(cfg: StudyConfig, plant: Sequence[str], theta_ref: Sequence[flo
     if "passive" in labels:
         cases[labels["passive"]] = reference
         _progress(verbose, f"{labels['passive']}: {reference.objective:.6e}")
+    # the peaks over the objective's window: a start-up transient (before cfg.warmup) does not set the bounds
+    window = cfg.objective_window(reference.solution.t) > 0 if derive_bound or derive_stroke else None
     if derive_bound:
-        peak = float(np.max(np.abs(slot_element_forces(cfg, reference.name, reference))))
+        peak = float(np.max(np.abs(slot_element_forces(cfg, reference.name, reference)[window])))
         cfg = replace(cfg, force_bound=cfg.force_bound_factor * peak)
         _progress(verbose, f"actuator force bound {cfg.force_bound:.4g} N = {cfg.force_bound_factor:g} x the passive "
                            f"reference's peak slot-element force")
     if derive_stroke:
-        peak = float(np.max(np.abs(slot_strokes(passive.model.damper_displacement_map(), reference.solution.X))))
+        strokes = slot_strokes(passive.model.damper_displacement_map(), reference.solution.X[window])
+        peak = float(np.max(np.abs(strokes)))
         cfg = replace(cfg, stroke_bound=cfg.stroke_bound_factor * peak)
         _progress(verbose, f"slot stroke bound {cfg.stroke_bound:.4g} m = {cfg.stroke_bound_factor:g} x the passive "
                            f"reference's peak slot stroke")

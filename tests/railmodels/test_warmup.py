@@ -86,3 +86,22 @@ def test_an_off_node_warmup_is_refused_on_the_command_line(tmp_path, capsys):
         main(["study", "--track", "ore-high", "--horizon", "1", "--nt", "11", "--warmup", "0.15", "--quiet",
               "--out", str(tmp_path / "out")])
     assert exc.value.code == 2 and "warmup must be a node of the study mesh" in capsys.readouterr().err
+
+
+def test_derived_bounds_come_from_the_passive_peaks_after_the_warmup():
+    """The force and stroke bounds scale the passive reference's peaks over the objective's window: the start-up
+    transient from rest (before the warmup) does not set them."""
+    from railmodels.codesign.bounds import slot_strokes
+    from railmodels.codesign.evaluation import slot_element_forces
+    cfg = StudyConfig(horizon=2.0, nt=81, warmup=1.0, initial="rest", force_bound_factor=1.0,
+                      stroke_bound_factor=2.0)  # the periodic track from rest: the first second peaks higher
+    cases = plant_study(cfg, SECONDARY, THETA_REF, {"passive": "S5", "olc": "S4"}, nlp=False, metrics=False)
+    reference = cases["S5"]
+    after = reference.solution.t >= cfg.warmup - 1e-12
+    forces = np.abs(slot_element_forces(cfg, "S5", reference))
+    strokes = np.abs(slot_strokes(PlantProblem(cfg, "passive", SECONDARY).model.damper_displacement_map(),
+                                  reference.solution.X))
+    assert cases["S4"].extra["force_bound"] == pytest.approx(forces[after].max(), rel=1e-12)
+    assert cases["S4"].extra["stroke_bound"] == pytest.approx(2.0 * strokes[after].max(), rel=1e-12)
+    assert forces.max() > forces[after].max() * (1 + 1e-2)  # the transient's peaks would have set other bounds
+    assert strokes.max() > strokes[after].max() * (1 + 1e-2)
