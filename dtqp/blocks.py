@@ -93,15 +93,15 @@ class BlockPattern:
         """The placement, or ``None`` when runs of a column overlap or a block's rows do not increase.
 
         ``masks`` (with ``drop_zeros``): the ``(n_l, n_r)`` entries of each block to store, instead of those
-        nonzero on some sample. ``single_runs``: the caller knows that no column receives two runs (stencils),
-        so each run starts its column and nothing is sorted.
+        nonzero on some sample. ``single_runs``: the caller knows that the rows of every block increase and that
+        no column receives two runs (stencils), so each run starts its column and nothing is checked or sorted.
         """
         if masks is None:
             blocks = [b for b in blocks if b.size]
             masks = [_mask(b, drop_zeros) for b in blocks]
         else:
             blocks, masks = [b for b in blocks if b.size], [m for b, m in zip(blocks, masks) if b.size]
-        if any(b.rows.shape[1] > 1 and not np.all(np.diff(b.rows, axis=1) > 0) for b in blocks):
+        if not single_runs and any(b.rows.shape[1] > 1 and not np.all(np.diff(b.rows, axis=1) > 0) for b in blocks):
             return None
         n_rows, n_cols = shape
         # the runs of every block: columns m of the block that hold entries, their counts, first and last rows
@@ -234,9 +234,8 @@ class StencilPattern:
                  stencils: list[tuple[NDArray, NDArray]], masks: list[NDArray[np.bool_]]) -> None:
         self.shape, self.drop_zeros = shape, drop_zeros
         self._structure = structure
-        self._sums = sums
         self._stencils = stencils  # (rows, cols) of every class
-        self._class_sums = [[s for s in sums if s.cls == c] for c in range(len(stencils))]
+        self._class_sums = [[s for s in sums if s.cls == c] for c in range(len(stencils))]  # each in order
         self._first = [_first_sums(class_sums, R.shape[1]) for class_sums, (R, _) in zip(self._class_sums, stencils)]
         # the placement of the stencils: their structure alone (the masks with drop_zeros, else every entry)
         shells = [Block(R, C, np.broadcast_to(np.zeros(()), (R.shape[0], R.shape[1], C.shape[1])))
@@ -305,8 +304,8 @@ class StencilPattern:
             stencils = [(flat[flat_start[m][:, None] + np.arange(length[m[0]])],
                          members_c[where_c[firsts[m]][:, None] + np.arange(width[m[0]])]) for m in members]
             order = [np.argsort(R[0], kind="stable") for R, _ in stencils]
-            uniform = [R.shape[1] < 2 or bool(np.all(np.diff(R[:, o], axis=1) > 0))
-                       for (R, _), o in zip(stencils, order)]
+            ordered = [R[:, o] for (R, _), o in zip(stencils, order)]
+            uniform = [R.shape[1] < 2 or bool(np.all(R[:, 1:] > R[:, :-1])) for R in ordered]
             if all(uniform):
                 break
             if attempt:
@@ -336,7 +335,7 @@ class StencilPattern:
                     targets = int(targets[0])
                 sums.append(_Sum(b, c, _as_slice(samples), targets if isinstance(targets, int) else _as_slice(targets),
                                  _as_slice(rows)))
-        stencils = [(R[:, o], C) for (R, C), o in zip(stencils, order)]
+        stencils = [(R, C) for R, (_, C) in zip(ordered, stencils)]
         structure = [(b.rows, b.cols, (mask, idx) if drop_zeros else None)
                      for b, mask, idx in zip(blocks, block_masks, live)]
         return cls(shape, drop_zeros, structure, sums, stencils, masks)
@@ -411,14 +410,28 @@ def _sum_in_place(box: NDArray, first: list[_Sum], rest: list[_Sum], blocks: lis
         block = blocks[s.block]
         W[s.at, s.rows] = 1.0 if block.weights is None else block.weights[s.samples][:, None]
         P[s.rows] = block.values[0]
-    later = [(s, blocks[s.block]) for s in rest]
-    later = [(s.at, s.rows, None if b.weights is None else b.weights[s.samples][:, None], b.values[0])
-             for s, b in later]
+    # the other sums, consecutive ones on the same stencils and rows chained: (t + a) + b, one pass over t
+    later: list[tuple[slice, slice, list]] = []
+    for s in rest:
+        block = blocks[s.block]
+        term = (None if block.weights is None else block.weights[s.samples][:, None], block.values[0])
+        if later and (later[-1][0], later[-1][1]) == (s.at, s.rows):
+            later[-1][2].append(term)
+        else:
+            later.append((s.at, s.rows, [term]))
     for j in range(n_r):
         plane = box[:, :, j]
         np.multiply(W, P[:, j], out=plane)
-        for at, rows, w, v in later:
-            plane[at, rows] += v[:, j] if w is None else w * v[:, j]
+        for at, rows, terms in later:
+            target = plane[at, rows]
+            parts = (v[:, j] if w is None else w * v[:, j] for w, v in terms)
+            if len(terms) == 1:
+                target += next(parts)
+            else:
+                total = target + next(parts)
+                for part in parts:
+                    total += part
+                target[...] = total
 
 
 def _add_sums(out: NDArray, sums: list[_Sum], blocks: list[Block], columns: slice = slice(None)) -> None:
@@ -447,21 +460,22 @@ def _tuples(arrays: list[NDArray[np.intp]], n: int) -> tuple[NDArray[np.int64], 
     unique = _distinct_rows(arrays)
     if any(a.size and (a.min() < 0 or a.max() >= n) for a in unique):
         return None
-    span = max(a.shape[1] for a in unique) + 1
+    bits = max(a.shape[1] for a in unique).bit_length()  # code = first index << bits | position
     code = np.full(n, -1, np.int64)
     width = np.zeros(n, np.int64)
-    for a in unique:  # an index's tuple (its first index) and position in it, and the width of every tuple
-        code[a] = a[:, :1] * span + np.arange(a.shape[1])
+    codes = [(a[:, :1].astype(np.int64) << bits) | np.arange(a.shape[1]) for a in unique]
+    for a, c in zip(unique, codes):  # an index's tuple (its first index) and position in it, and every width
+        code[a] = c
         width[a[:, 0]] = a.shape[1]
-    if not all(np.array_equal(code[a], a[:, :1] * span + np.arange(a.shape[1]))
-               and np.all(width[a[:, 0]] == a.shape[1]) for a in unique):
+    if not all(np.array_equal(code[a], c) and np.all(width[a[:, 0]] == a.shape[1]) for a, c in zip(unique, codes)):
         return None
     # tuples in order of their first index, each in its order: index i goes to the start of its tuple plus its
     # position in it (no sort)
     used = np.flatnonzero(code >= 0)
     start = np.cumsum(width) - width
     members = np.empty(used.size, np.int64)
-    members[start[code[used] // span] + code[used] % span] = used
+    c = code[used]
+    members[start[c >> bits] + (c & ((1 << bits) - 1))] = used
     where = np.zeros(n, np.int64)
     firsts = np.flatnonzero(width)
     where[firsts] = start[firsts]
