@@ -52,6 +52,12 @@ def make_track(name: str, seed: int = 0):
     return PeriodicTrack() if name == "periodic" else random_track(name, rng=seed)
 
 
+#: numeric fields of :class:`StudyConfig` that must be positive and finite: name, unit, whether ``None`` is allowed
+_POSITIVE_FIELDS = (("horizon", " [s]", False), ("speed", " [m/s]", True), ("force_bound", " [N]", True),
+                    ("force_bound_factor", "", True), ("stroke_bound", " [m]", True), ("stroke_bound_factor", "", True),
+                    ("min_critical_speed", " [m/s]", True))
+
+
 @dataclass(frozen=True)
 class StudyConfig:
     """Resolution and scenario of a study.
@@ -115,20 +121,19 @@ class StudyConfig:
             raise RailModelsError(f"index {self.index!r} is the index of the "
                                   f"{'17-DOF car' if self.index == '4.2a' else '7-DOF bogie'}; got model "
                                   f"{self.model!r} (use index 'thesis' for the model's own thesis index)")
-        self._check_warmup()
-        if self.force_bound_factor is not None and not (np.isfinite(self.force_bound_factor)
-                                                         and self.force_bound_factor > 0):
-            raise RailModelsError(f"force_bound_factor must be positive; got {self.force_bound_factor!r}")
-        for name in ("stroke_bound", "stroke_bound_factor"):
+        if isinstance(self.nt, bool) or not isinstance(self.nt, (int, np.integer)) or self.nt < 3:
+            raise RailModelsError(f"nt must be an integer number of mesh points >= 3; got {self.nt!r}")
+        for name, unit, optional in _POSITIVE_FIELDS:
             value = getattr(self, name)
-            if value is not None and not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
-                raise RailModelsError(f"{name} must be positive{' [m]' if name == 'stroke_bound' else ''}; got "
-                                      f"{value!r}")
+            if value is None and optional:
+                continue
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+                    or not (np.isfinite(value) and value > 0):
+                raise RailModelsError(f"{name} must be a positive finite number{unit}"
+                                      f"{' or None' if optional else ''}; got {value!r}")
+        self._check_warmup()
         if self.bounds not in BOUND_SETS:
             raise RailModelsError(f"bounds must be one of {', '.join(BOUND_SETS)}; got {self.bounds!r}")
-        if self.min_critical_speed is not None and not (np.isfinite(self.min_critical_speed)
-                                                         and self.min_critical_speed > 0):
-            raise RailModelsError(f"min_critical_speed must be a positive speed [m/s]; got {self.min_critical_speed!r}")
         if self.initial not in INITIAL_CONDITIONS:
             raise RailModelsError(f"initial must be one of {', '.join(INITIAL_CONDITIONS)}; got {self.initial!r}")
         if self.initial == "periodic":

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import numpy as np
 import pytest
 
 from railmodels import (
@@ -15,6 +16,7 @@ from railmodels import (
     car_17dof,
     composite_car,
 )
+from railmodels.codesign import StudyConfig
 
 
 def test_errors_subclass_value_error():
@@ -78,3 +80,22 @@ def test_comfort_records_are_validated():
     t = np.linspace(0.0, 1.0, 11)
     with pytest.raises(RailModelsError, match="a must be finite"):
         weighted_rms_lateral(t, np.full(11, np.inf))
+
+
+@pytest.mark.parametrize("field, value, match", [
+    ("nt", True, r"nt must be an integer number of mesh points >= 3; got True"),
+    ("nt", 40.5, r"nt must be an integer number of mesh points >= 3; got 40.5"),
+    ("nt", 2, r"nt must be an integer number of mesh points >= 3; got 2"),
+    ("horizon", True, r"horizon must be a positive finite number \[s\]; got True"),
+    ("horizon", 0.0, r"horizon must be a positive finite number \[s\]; got 0.0"),
+    ("speed", -80.0, r"speed must be a positive finite number \[m/s\] or None; got -80.0"),
+    ("force_bound", float("inf"), r"force_bound must be a positive finite number \[N\] or None; got inf"),
+    ("force_bound_factor", True, r"force_bound_factor must be a positive finite number or None; got True"),
+    ("stroke_bound", "1e-3", r"stroke_bound must be a positive finite number \[m\] or None; got '1e-3'"),
+    ("stroke_bound_factor", -1, r"stroke_bound_factor must be a positive finite number or None; got -1"),
+    ("min_critical_speed", float("nan"), r"min_critical_speed must be a positive finite number \[m/s\] or None"),
+])
+def test_study_configuration_numbers_are_validated(field, value, match):
+    with pytest.raises(RailModelsError, match=match):
+        StudyConfig(**{field: value})
+    assert StudyConfig(nt=np.int64(41), horizon=np.float64(0.4), speed=80).nt == 41  # numpy and int values pass
