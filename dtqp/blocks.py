@@ -264,7 +264,8 @@ class StencilPattern:
             return None
         # the block samples that hold a nonzero (with drop_zeros): a sample that is zero everywhere, e.g. a node
         # of zero quadrature weight, adds nothing and must not make its variables look coupled
-        factored = [_factored_zeros(b) for b in blocks]
+        known: dict[int, np.floating | None] = {}
+        factored = [_factored_zeros(b, known) for b in blocks]
         live = [np.flatnonzero(_live(b, f)) if drop_zeros else np.arange(b.rows.shape[0])
                 for b, f in zip(blocks, factored)]
         sizes = np.array([idx.size for idx in live])
@@ -522,11 +523,12 @@ def _classes(label: NDArray[np.intp]) -> tuple[NDArray[np.intp], NDArray[np.intp
 
 def _as_slice(index: NDArray[np.intp]) -> slice | NDArray[np.intp]:
     """``index`` as a slice when it is an increasing arithmetic sequence, else itself."""
+    first = int(index[0])
     if index.size == 1:
-        return slice(int(index[0]), int(index[0]) + 1)
-    step = int(index[1] - index[0])
-    if step > 0 and np.all(np.diff(index) == step):
-        return slice(int(index[0]), int(index[-1]) + 1, step)
+        return slice(first, first + 1)
+    step, last = int(index[1]) - first, int(index[-1])
+    if step > 0 and last - first == step * (index.size - 1) and np.all(index[1:] - index[:-1] == step):
+        return slice(first, last + 1, step)
     return index
 
 
@@ -555,13 +557,17 @@ def _live(block: Block, factored: bool | None = None) -> NDArray[np.bool_]:
     return (block.weights != 0) & _live_values(block.values)
 
 
-def _factored_zeros(block: Block) -> bool:
+def _factored_zeros(block: Block, known: dict | None = None) -> bool:
     """Whether ``block`` has weights and an entry ``w_s · v_skm`` is zero exactly when ``w_s`` or ``v_skm`` is:
-    finite factors whose smallest nonzero magnitudes have a product that does not underflow."""
+    finite factors whose smallest nonzero magnitudes have a product that does not underflow. ``known``: the
+    smallest magnitudes of weights already seen, by the identity of their array (blocks share weights)."""
     if block.weights is None:
         return False
-    low = [_smallest_magnitude(f) for f in (block.weights, block.values[:1] if block.values.strides[0] == 0
-                                            else block.values)]
+    known = {} if known is None else known
+    if id(block.weights) not in known:
+        known[id(block.weights)] = _smallest_magnitude(block.weights)
+    low = [known[id(block.weights)],
+           _smallest_magnitude(block.values[:1] if block.values.strides[0] == 0 else block.values)]
     if None in low:
         return False
     return bool(low[0] * low[1] >= np.finfo(np.result_type(*low)).tiny) if np.isfinite(low[0] * low[1]) else True
