@@ -273,7 +273,11 @@ class StencilPattern:
         r_first = _concat([b.rows[idx, 0] for b, idx in zip(blocks, live)]).astype(np.int64)
         r_width = np.repeat([b.rows.shape[1] for b in blocks], sizes)
         c_width = np.repeat([b.cols.shape[1] for b in blocks], sizes)
-        firsts, tup = np.unique(c_first, return_inverse=True)  # column tuples in order of their first column
+        # column tuples in order of their first column, and the tuple of every sample (a rank, without sorting)
+        present = np.zeros(n_cols, bool)
+        present[c_first] = True
+        firsts = np.flatnonzero(present)
+        tup = (np.cumsum(present) - 1)[c_first]
         if firsts.size == c_first.size:
             return None
         n_tup = firsts.size
