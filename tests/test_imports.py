@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import ast
 import importlib.util
+import json
 import os
 import subprocess
 import sys
@@ -148,6 +149,54 @@ def test_no_private_names_imported_from_other_packages(package):
     assert not found, "private names imported from outside the importer's package:\n" + "\n".join(found)
 
 
+#: Run in a fresh interpreter: import the third-party modules given, then fork one child per module of ours to
+#: import it (so each child starts with none of our modules loaded), and print the failures as JSON. The children
+#: share a bytecode cache in a temporary folder (also where the environment turns bytecode files off), so each
+#: of our sources is compiled once, not once per child.
+_FORK_DRIVER = """
+import importlib, json, os, sys, tempfile
+preload, modules, ours = (json.loads(a) for a in sys.argv[1:4])
+sys.dont_write_bytecode, sys.pycache_prefix = False, tempfile.mkdtemp(prefix="dtqp-imports-")
+for name in preload:
+    try:
+        importlib.import_module(name)
+    except Exception:
+        pass
+loaded = sorted(m for m in sys.modules if m.split(".")[0] in ours)
+if loaded:
+    sys.exit(f"the preloaded packages imported modules of ours: {loaded}")
+failures = []
+for module in modules:
+    read, write = os.pipe()
+    pid = os.fork()
+    if pid == 0:
+        os.close(read)
+        try:
+            importlib.import_module(module)
+            code, message = 0, ""
+        except BaseException as exc:
+            code, message = 1, f"{type(exc).__name__}: {exc}"
+        os.write(write, message.encode()[:60000])
+        os._exit(code)
+    os.close(write)
+    with os.fdopen(read, "rb") as pipe:
+        message = pipe.read().decode()
+    if os.waitpid(pid, 0)[1]:
+        failures.append(f"{module}: {message or 'the child process failed'}")
+print(json.dumps(failures))
+"""
+_OURS = ("dtqp", "railmodels")
+
+
+def _third_party_modules(package: str) -> list[str]:
+    """The third-party modules (submodules included, in import order) that ``import package`` loads in a fresh
+    interpreter."""
+    code = f"import json, sys, {package}; print(json.dumps(list(sys.modules)))"
+    run = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    return [m for m in json.loads(run.stdout) if m.split(".")[0] not in (*_OURS, "__main__")]
+
+
 def _import_alone(module: str) -> str:
     """``""`` if ``import module`` succeeds in a fresh interpreter, else the last line of its error."""
     run = subprocess.run([sys.executable, "-c", f"import {module}"], cwd=REPO, capture_output=True, text=True,
@@ -155,15 +204,41 @@ def _import_alone(module: str) -> str:
     return f"{module}: {run.stderr.strip().splitlines()[-1]}" if run.returncode else ""
 
 
+def imports_alone(package: str, modules: list[str]) -> list[str]:
+    """The modules of ``modules`` that fail to import alone, each with its error. Each is imported in a process
+    of its own that has loaded none of our modules: forked (where the OS can) from an interpreter that has
+    imported only the third-party modules ``package`` loads, which saves starting and loading them once per
+    module; else a fresh interpreter per module."""
+    if not hasattr(os, "fork"):
+        with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+            return [f for f in pool.map(_import_alone, modules) if f]
+    args = [json.dumps(a) for a in (_third_party_modules(package), modules, list(_OURS))]
+    run = subprocess.run([sys.executable, "-c", _FORK_DRIVER, *args], cwd=REPO, capture_output=True, text=True,
+                         timeout=600)
+    assert run.returncode == 0, run.stderr
+    return json.loads(run.stdout.strip().splitlines()[-1])
+
+
+def test_imports_alone_reports_a_module_that_needs_another_first(tmp_path, monkeypatch):
+    pkg = tmp_path / "toy"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "a.py").write_text("import sys\nVALUE = 1\n")
+    (pkg / "b.py").write_text("import sys\nVALUE = sys.modules['toy.a'].VALUE\n")  # works only after toy.a
+    monkeypatch.setattr(sys.modules[__name__], "REPO", tmp_path)
+    monkeypatch.setattr(sys.modules[__name__], "_OURS", ("toy",))
+    failures = imports_alone("toy", ["toy", "toy.a", "toy.b"])
+    assert len(failures) == 1 and failures[0].startswith("toy.b: KeyError"), failures
+
+
 @pytest.mark.parametrize("package", ["dtqp", "railmodels"])
 def test_every_module_imports_alone(package):
-    """Each module in its own fresh interpreter (a module that only imports after another one fails here);
-    ``__main__`` modules are scripts, run by :func:`test_command_line_modules_run`."""
+    """Each module in a process of its own with none of our modules loaded (a module that only imports after
+    another one fails here); ``__main__`` modules are scripts, run by :func:`test_command_line_modules_run`."""
     if importlib.util.find_spec(package) is None:
         pytest.skip(f"{package} is not installed")
     modules = [m for m in package_modules(package) if not m.endswith("__main__")]
-    with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
-        failures = [f for f in pool.map(_import_alone, modules) if f]
+    failures = imports_alone(package, modules)
     assert not failures, "modules that do not import alone:\n" + "\n".join(failures)
 
 
