@@ -12,6 +12,18 @@ Multipliers are returned in the convention of :mod:`dtqp.qp` (``∇φ + ∂ζᵀ
 ``certificate`` holds the first-order KKT residuals of the NLP evaluated as for a QP on its linearization at the
 solution (primal: defects and linear rows; dual: the Lagrangian gradient; gap: complementarity). It is never
 ``certified``: first-order conditions of a nonconvex NLP say nothing about global optimality.
+
+trust-constr's interior point starts every bound slack at ``max(1.5 × distance, 1)``, which leaves a feasible start
+infeasible in its slack equations (by the whole slack where a variable sits on its bound) and spends iterations
+walking back. Here the bounds are kept feasible (``Bounds(keep_feasible=True)``: the slacks are the distances to
+the bounds at every iterate) and the start is moved inside them by :data:`BOUND_PUSH` — with the exact Hessian; a
+quasi-Newton model sends trial steps across the bounds often enough (each rejected, as the objective is not evaluated
+there) to collapse the trust region, so it keeps scipy's slacks. scipy stops on the Lagrangian gradient and the
+constraint violation alone, whatever the barrier parameter, so a run can end with a complementarity gap of the
+order of (number of active bounds) × barrier; when that gap exceeds ``KKT_TOL`` and the barrier parameter is above
+``barrier_tol`` (default ``tol``), a second phase restarts from that point with the barrier parameter
+``barrier_tol`` (from a start that good a small barrier parameter converges in a few iterations, where the first
+phase would have spent them moving the bounded variables to the barrier's centre and back).
 """
 from __future__ import annotations
 
@@ -20,7 +32,7 @@ import sys
 import time
 import warnings
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from types import ModuleType
 from typing import Any
 
@@ -49,6 +61,9 @@ HESSIANS = ("exact", "bfgs", "sr1")
 NLP_DEFAULTS = {"tol": 1e-8, "max_iter": 3000}
 #: Tolerance on the KKT residuals reported in the certificate.
 KKT_TOL = 1e-6
+#: trust-constr: a start within ``BOUND_PUSH × max(1, |bound|)`` of a bound (in the scaled variables) is moved that
+#: far inside it (at most to the middle of the interval), as its kept-feasible bounds need a strictly interior start
+BOUND_PUSH = 1e-3
 _TRUST_CONSTR_STATUS = {0: Status.MAX_ITERATIONS, 1: Status.OPTIMAL, 2: Status.OPTIMAL_INACCURATE,
                         3: Status.TIME_LIMIT, 4: Status.INFEASIBLE}
 _IPOPT_STATUS = {0: Status.OPTIMAL, 1: Status.OPTIMAL_INACCURATE, 2: Status.INFEASIBLE,
@@ -233,10 +248,13 @@ def solve_nlp(problem: NLProblem, nt: int | None = 100, defects: str = "TR",
         status = status if status is not Status.OPTIMAL else Status.NUMERICAL_ERROR
         return _failed(tr, status, message or "the optimizer returned no finite point", name, timings, start,
                        out.info)
-    y_def, y_eq, y_in, mu = out.y_def, out.y_eq, out.y_in, out.mu
     t0 = time.perf_counter()
-    certificate = _certificate(sc, zt, y_def, y_eq, y_in, mu)
+    certificate = _certificate(sc, zt, out.y_def, out.y_eq, out.y_in, out.mu)
     timings["certify"] = time.perf_counter() - t0
+    if method == "trust-constr" and _needs_final_phase(out, certificate, opts):
+        out, certificate = _final_phase(sc, out, certificate, opts, hessian, verbose, progress, timings)
+        status, zt, message = out.status, out.zt, out.message
+    y_def, y_eq, y_in, mu = out.y_def, out.y_eq, out.y_in, out.mu
     if status is Status.OPTIMAL and not _meets(certificate):
         status = Status.OPTIMAL_INACCURATE
         message += (f"; the optimizer stopped on its own test but the KKT residuals exceed {KKT_TOL:g} "
@@ -277,6 +295,57 @@ def _failed(tr: NLPTranscription, status: Status, message: str, name: str, timin
     return Solution.failed(status, message, tr.lq.t, tr.lq.layout, name, method_description(tr.lq), timings, info)
 
 
+def _barrier_tol(opts: SolverOptions) -> float:
+    """trust-constr's ``barrier_tol``: ``opts.native``'s, else ``opts.tol``."""
+    return float(opts.native.get("barrier_tol", opts.tol))
+
+
+def _needs_final_phase(out: OptimizerRun, certificate: Certificate, opts: SolverOptions) -> bool:
+    """Whether a trust-constr run stopped on its own test with the primal and dual residuals within ``KKT_TOL`` but
+    the complementarity gap above it, its barrier parameter above ``barrier_tol``, and iterations left."""
+    target = _barrier_tol(opts)
+    return (out.status in (Status.OPTIMAL, Status.OPTIMAL_INACCURATE) and certificate.gap > KKT_TOL
+            and max(certificate.primal_residual, certificate.dual_residual) <= KKT_TOL
+            and getattr(out.info, "barrier_parameter", 0.0) > target and (out.iterations or 0) < opts.max_iter)
+
+
+def _final_phase(sc: _Scaled, first: OptimizerRun, certificate: Certificate, opts: SolverOptions, hessian: str,
+                 verbose: int, progress: Progress | None, timings: dict[str, float]
+                 ) -> tuple[OptimizerRun, Certificate]:
+    """trust-constr again from the point of ``first`` with the barrier parameter and tolerance ``barrier_tol``, the
+    iterations and the time that ``first`` left (its time added to ``timings["solve"]``; iterations and ``progress``
+    counted on from ``first``'s); the run with the smaller largest KKT residual and its certificate."""
+    target = _barrier_tol(opts)
+    native = {**opts.native, "initial_barrier_parameter": target, "initial_barrier_tolerance": target}
+    time_limit = None if opts.time_limit is None else max(opts.time_limit - timings["solve"], 0.0)
+    second = replace(opts, max_iter=opts.max_iter - first.iterations, time_limit=time_limit, native=native)
+    t0, done = time.perf_counter(), first.iterations
+    shifted = None if progress is None else (lambda i, f, v, t: progress(done + i, f, v, timings["solve"] + t))
+    out = _run_trust_constr(sc, first.zt, second, hessian, verbose, shifted)
+    timings["solve"] += time.perf_counter() - t0
+    if out.zt is None or not np.all(np.isfinite(out.zt)):
+        return first, certificate
+    final = _certificate(sc, out.zt, out.y_def, out.y_eq, out.y_in, out.mu)
+    if _residual(final) > _residual(certificate):
+        return first, certificate
+    out.iterations = first.iterations + (out.iterations or 0)
+    out.message += f"; second phase with barrier parameter {target:g} after {first.iterations} iterations"
+    return out, final
+
+
+def _residual(certificate: Certificate) -> float:
+    return max(certificate.primal_residual, certificate.dual_residual, certificate.gap)
+
+
+def _interior(zt: NDArray, lb: NDArray, ub: NDArray, push: float = BOUND_PUSH) -> NDArray:
+    """``zt`` moved at least ``push × max(1, |bound|)`` inside every finite bound (to the middle of intervals narrower
+    than twice that)."""
+    with np.errstate(invalid="ignore"):
+        lo = np.where(np.isfinite(lb), lb + push * np.maximum(1.0, np.abs(lb)), -np.inf)
+        hi = np.where(np.isfinite(ub), ub - push * np.maximum(1.0, np.abs(ub)), np.inf)
+        return np.where(lo > hi, 0.5 * (lb + ub), np.clip(zt, lo, hi))
+
+
 def _run_trust_constr(sc: _Scaled, zt0: NDArray, opts: SolverOptions, hessian: str, verbose: int,
                       progress: Progress | None) -> OptimizerRun:
     tr = sc.tr
@@ -295,7 +364,10 @@ def _run_trust_constr(sc: _Scaled, zt0: NDArray, opts: SolverOptions, hessian: s
     if n_in:
         constraints.append(so.LinearConstraint(sc.Aineq, -np.inf, sc.bineq))
     has_bounds = bool(np.any(np.isfinite(sc.lb)) or np.any(np.isfinite(sc.ub)))
-    bounds = so.Bounds(sc.lb, sc.ub) if has_bounds else None
+    keep_feasible = has_bounds and quasi is None
+    bounds = so.Bounds(sc.lb, sc.ub, keep_feasible=keep_feasible) if has_bounds else None
+    if keep_feasible:
+        zt0 = _interior(zt0, sc.lb, sc.ub)
     native = {"gtol": opts.tol, "xtol": opts.tol * 1e-2, "barrier_tol": opts.tol, "maxiter": opts.max_iter,
               "verbose": {0: 0, 1: 0, 2: 2, 3: 3}[verbose], "sparse_jacobian": True}
     native.update(opts.native)

@@ -43,6 +43,8 @@ from .cases import CaseResult, PlantProblem, StudyConfig
 
 #: Semi-active damping coefficient range [N s/m] (0 … 10× the composite car's lateral secondary damper).
 DAMPER_RANGE = (0.0, 5.5e5)
+#: trust-constr's first barrier parameter and barrier tolerance for these cases' starts (see SimultaneousProblem.solve)
+START_BARRIER = 1e-8
 
 
 def with_sparsity(problem: NLProblem, L_hess: Any = None) -> NLProblem:
@@ -248,16 +250,24 @@ class SimultaneousProblem:
               max_iter: int = 500, method: str | None = None, progress: Any = None,
               tol: float | None = None) -> dtqp.Solution:
         """Solve from the reference plant; ``guess`` gives the state (and, for ``active`` or without ``c_ref``,
-        control) start; ``tol`` the optimizer's tolerance (default dtqp.nlp's)."""
+        control) start; ``tol`` the optimizer's tolerance (default dtqp.nlp's).
+
+        With trust-constr the first barrier parameter and barrier tolerance are :data:`START_BARRIER` (scipy's
+        default 0.1): the study's starts — the certified QP optimum at the start plant for the active case, the
+        damping coefficients projected from it and their TR states for the damper case — satisfy every defect
+        and are near a local optimum, which a large barrier parameter would first leave for the centre of the
+        bounds (plant and damper coefficients) and then walk back to."""
         nu = self.B.shape[1]
         U0 = guess.U if self.device == "active" or c_ref is None else np.full((guess.t.size, nu), c_ref)
         x_scale = np.maximum(np.max(np.abs(guess.X), axis=0), 1e-6)
         u_scale = np.maximum(np.max(np.abs(U0), axis=0), 1.0)
         scaling = dtqp.Scaling(x=x_scale, u=u_scale, p=1.0)
+        method = method or self.cfg.nlp_solver or default_nlp_method()
+        native = ({"initial_barrier_parameter": START_BARRIER, "initial_barrier_tolerance": START_BARRIER}
+                  if method == "trust-constr" else {})
         return solve_nlp(self.problem(), nt=self.cfg.nt, defects="TR", quadrature="CTR",
-                         initial_guess=(guess.X, U0, np.ones(len(self.plant))), scaling=scaling,
-                         method=method or self.cfg.nlp_solver or default_nlp_method(),
-                         options={"max_iter": max_iter, **({} if tol is None else {"tol": tol})},
+                         initial_guess=(guess.X, U0, np.ones(len(self.plant))), scaling=scaling, method=method,
+                         options={"max_iter": max_iter, "native": native, **({} if tol is None else {"tol": tol})},
                          verbose=verbose, progress=progress)
 
 

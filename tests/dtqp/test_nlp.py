@@ -286,6 +286,35 @@ def test_inaccurate_stop_is_flagged(peer_case_dir):
         assert sol.status is dtqp.Status.OPTIMAL_INACCURATE and "KKT residuals" in sol.message
 
 
+def bounded_plant_problem() -> NLProblem:
+    """A plant parameter in the dynamics and a saturating bounded control (the study NLPs' structure, small)."""
+    return NLProblem(t0=0, tf=2, n_states=2, n_controls=1, n_params=1,
+                     f=lambda t, X, U, P: np.column_stack([X[:, 1], -P[0] * X[:, 0] - 0.2 * X[:, 1] + U[:, 0]]),
+                     lagrange=[("x", "x", np.eye(2)), ("u", "u", [[0.1]])], mayer=[("p", "p", [[0.05]])],
+                     bounds=[("x0", [1.0, 0.0], [1.0, 0.0]), ("p", [0.1], [5.0]), ("u", [-0.5], [0.5])])
+
+
+def test_trust_constr_second_phase_closes_the_gap():
+    """trust-constr stops on its gradient test with a complementarity gap above KKT_TOL here; the second phase (from
+    that point, with the barrier parameter at barrier_tol) ends optimal, iterations counted over both."""
+    sol = solve_nlp(bounded_plant_problem(), nt=41)
+    assert sol.status is dtqp.Status.OPTIMAL and "second phase" in sol.message, sol.message
+    assert sol.certificate.gap <= 1e-6 and sol.iterations > sol.info.nit
+
+
+def test_trust_constr_start_on_active_bounds_stays_there():
+    """From its own solution, with controls on their bounds, and a small first barrier parameter trust-constr ends
+    at the same point in far fewer iterations than from the default start: the bounds are kept feasible from a
+    start moved just inside them."""
+    problem = bounded_plant_problem()
+    sol = solve_nlp(problem, nt=41)
+    assert np.any(np.isclose(np.abs(sol.U), 0.5, atol=1e-6))
+    small = {"initial_barrier_parameter": 1e-8, "initial_barrier_tolerance": 1e-8}
+    again = solve_nlp(problem, nt=41, initial_guess=sol, options={"native": small})
+    assert again.status is dtqp.Status.OPTIMAL and again.iterations < sol.iterations / 2, again.message
+    assert abs(again.objective - sol.objective) <= 1e-7 * abs(sol.objective)
+
+
 def test_silent_by_default_and_verbose_levels(capsys):
     solve_nlp(exponential_problem(), nt=6)
     assert capsys.readouterr().out == ""
@@ -308,7 +337,9 @@ def test_initial_guess_forms():
     warm = solve_nlp(pendulum_problem(), nt=21, initial_guess=coarse)
     tup = solve_nlp(pendulum_problem(), nt=11, initial_guess=(coarse.X, coarse.U, coarse.P))
     assert warm.status.is_optimal and tup.status.is_optimal
-    assert abs(tup.objective - coarse.objective) < 1e-8 * abs(coarse.objective)
+    # trust-constr stops on its gradient test with the barrier parameter within a few decay steps of barrier_tol,
+    # so two starts agree to about (active bounds) x barrier in the objective
+    assert abs(tup.objective - coarse.objective) < 1e-7 * abs(coarse.objective)
 
 
 @pytest.mark.parametrize("kwargs, error, match", [
