@@ -1,9 +1,11 @@
 r"""Simulation of the MR damper under a prescribed piston motion, and steady-state hysteresis loops.
 
-Integration: scipy ``solve_ivp`` with the implicit Radau method and the analytic Jacobian of
-:func:`railmodels.devices.mr_damper.bouc_wen_jacobian` (the Bouc-Wen equation is stiff: ``A`` and ``gamma`` make
-``z`` relax in well under a millisecond). The dissipated energy ``E' = F x'`` is integrated as a fourth
-state, so the energy per cycle has the accuracy of the integrator, not of a quadrature on samples.
+Integration: scipy ``solve_ivp`` with LSODA (ODEPACK's automatic switch between Adams and BDF steps) and the
+analytic Jacobian of :func:`railmodels.devices.mr_damper.bouc_wen_jacobian` for its stiff steps (the Bouc-Wen
+equation is stiff where ``A`` and ``gamma`` make ``z`` relax in well under a millisecond, and not stiff in
+between: LSODA takes large explicit steps there, where Radau factors at every step). The dissipated energy
+``E' = F x'`` is integrated as a fourth state, so the energy per cycle has the accuracy of the integrator, not
+of a quadrature on samples.
 
 :func:`steady_loop` reproduces the rail-params.md 4.4 protocol: ``x = X sin(2 pi f t)`` from rest
 (``y = z = 0``), the filtered voltage held at the command (``u(0) = v``), and the loop read on cycle
@@ -72,7 +74,7 @@ def _integrate(params: MRDamperParameters, t: Array, x: Callable, xdot: Callable
         return J.reshape(4 * n_v, 4 * n_v)
 
     atol = np.repeat([1e-12, 1e-12, 1e-10, 1e-9], n_v)
-    sol = solve_ivp(rhs, (t[0], t[-1]), np.vstack([s0, np.zeros(n_v)]).ravel(), method="Radau",
+    sol = solve_ivp(rhs, (t[0], t[-1]), np.vstack([s0, np.zeros(n_v)]).ravel(), method="LSODA",
                     t_eval=t, jac=jac, rtol=rtol, atol=atol)
     if not sol.success:
         raise RailModelsError(f"the MR damper integration must succeed; got {sol.message!r}")
@@ -99,7 +101,7 @@ def simulate_mr(params: MRDamperParameters, t: Array, x: Callable[[float], float
     x, xdot : piston displacement [m] and velocity [m/s] as functions of time
     v : command voltage [V], a constant or a function of time
     s0 : initial ``[y, z, u]`` (default ``[0, 0, v(t0)]``)
-    rtol : relative tolerance of Radau
+    rtol : relative tolerance of the integrator
     """
     vf = v if callable(v) else (lambda _t, _v=float(v): _v)
     t0 = float(np.asarray(t, dtype=float).ravel()[0])
@@ -111,7 +113,7 @@ def simulate_mr_batch(params: MRDamperParameters, t: Array, x: Callable[[float],
                       xdot: Callable[[float], float], voltages: Sequence[float],
                       rtol: float = 1e-9) -> list[MRSimulation]:
     """:func:`simulate_mr` for several constant voltages at once (vectorized over the voltages: one
-    stacked Radau integration), each from rest with ``u(0) = v``."""
+    stacked integration), each from rest with ``u(0) = v``."""
     vs = np.array([check_nonnegative("voltages", v, "V") for v in voltages], dtype=float)
     if vs.size == 0:
         raise RailModelsError("voltages must hold at least one voltage [V]; got an empty sequence")
