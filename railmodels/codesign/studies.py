@@ -284,16 +284,13 @@ def _plant_cases(cfg: StudyConfig, plant: Sequence[str], theta_ref: Sequence[flo
     solved = dict(zip(order, dtqp.codesign.sweep(run, [jobs[i] for i in order], executor=executor,
                                                  verbose=int(verbose >= 1), label="NLP solves")))
     for role in nlp_roles:
+        results = [solved[i] for i, job in enumerate(jobs) if job.role == role]
         best = None
-        for i, job in enumerate(jobs):
-            if job.role != role:
-                continue
-            result = solved[i]
-            _progress(verbose, f"{job.name} from the {job.start} plant: {result.objective:.6e} ({result.status}, "
-                               f"{result.solve_time:.1f} s)")
-            if best is not None:
-                result.extra["other_starts"] = [*best.extra.pop("other_starts", []), _summary(best)]
+        for result in results:
+            _progress(verbose, f"{labels[role]} from the {result.extra['start']} plant: {result.objective:.6e} "
+                               f"({result.status}, {result.solve_time:.1f} s)")
             best = _better(best, result)
+        best.extra["other_starts"] = [_summary(r) for r in results if r is not best]
         cases[labels[role]] = best
     if nested is not None:
         _reconcile(cfg, active, cases, labels["nested"], [labels[r] for r in nlp_roles], verbose)

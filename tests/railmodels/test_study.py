@@ -152,6 +152,9 @@ def _full_study_orderings(cfg: StudyConfig, executor: Executor | None = None) ->
     for name in ("S1_simultaneous", "S2", "S3"):
         assert cases[name].extra["start"] in ("reference", "nested optimum")
         assert cases[name].extra["iterations"] is not None
+        # the start not kept is recorded beside the kept one, whichever of the two wins
+        starts = [cases[name].extra["start"], *(other["start"] for other in cases[name].extra["other_starts"])]
+        assert sorted(starts) == ["nested optimum", "reference"], starts
 
 
 def test_every_case_solves_and_every_ordering_holds_on_a_small_steady_state():
