@@ -336,10 +336,10 @@ class StencilPattern:
                 rows = position[c][o:o + block.rows.shape[1]]
                 masks[c][rows] |= mask
                 targets = ab[sel]
-                if targets.size > 1 and np.all(targets == targets[0]):
+                if targets.size > 1 and targets[0] == targets[-1] and np.all(targets == targets[0]):
                     targets = int(targets[0])
-                sums.append(_Sum(b, c, _as_slice(samples), targets if isinstance(targets, int) else _as_slice(targets),
-                                 _as_slice(rows)))
+                sums.append(_Sum(b, c, _as_slice(samples, increasing=True),
+                                 targets if isinstance(targets, int) else _as_slice(targets), _as_slice(rows)))
         stencils = [(R, C) for R, (_, C) in zip(ordered, stencils)]
         structure = [(b.rows, b.cols, (mask, idx) if drop_zeros else None)
                      for b, mask, idx in zip(blocks, block_masks, live)]
@@ -363,13 +363,14 @@ class StencilPattern:
         blocks = [b for b in blocks if b.size]
         dtype = _dtype(blocks)
         data = np.zeros(self._inner.indices.size, dtype)
+        constant = [_constant_factors(b) for b in blocks]
         for c, ((R, C), sums) in enumerate(zip(self._stencils, self._class_sums)):
             box = self._inner.box(c, data)
             if box is None:
                 out = np.zeros((R.shape[0], R.shape[1], C.shape[1]), dtype)
                 _add_sums(out, sums, blocks)
                 self._inner.write(data, c, out)
-            elif self._first[c] is not None and all(_constant_factors(blocks[s.block]) for s in sums):
+            elif self._first[c] is not None and all(constant[s.block] for s in sums):
                 _sum_in_place(box, *self._first[c], blocks)
             elif all(isinstance(s.at, slice) for s in sums):
                 width = max(1, _CHUNK // R.size)
@@ -525,13 +526,15 @@ def _classes(label: NDArray[np.intp]) -> tuple[NDArray[np.intp], NDArray[np.intp
     return klass, at, np.split(order, np.cumsum(counts)[:-1])
 
 
-def _as_slice(index: NDArray[np.intp]) -> slice | NDArray[np.intp]:
-    """``index`` as a slice when it is an increasing arithmetic sequence, else itself."""
+def _as_slice(index: NDArray[np.intp], increasing: bool = False) -> slice | NDArray[np.intp]:
+    """``index`` as a slice when it is an increasing arithmetic sequence, else itself (``increasing``: it is known
+    to increase strictly, so that consecutive first and last entries make it a run)."""
     first = int(index[0])
     if index.size == 1:
         return slice(first, first + 1)
     step, last = int(index[1]) - first, int(index[-1])
-    if step > 0 and last - first == step * (index.size - 1) and np.all(index[1:] - index[:-1] == step):
+    if step > 0 and last - first == step * (index.size - 1) and (
+            (increasing and step == 1) or np.all(index[1:] - index[:-1] == step)):
         return slice(first, last + 1, step)
     return index
 
