@@ -75,9 +75,9 @@ def main(argv: list[str] | None = None) -> None:
     name = "bench_riccati --s4" if args.s4 else "bench_riccati"
     with Report(name, args, "The riccati backend against the sparse KKT paths and cvxpy on the 34-state "
                 "problem (TR, equality-constrained)" + (" and on rail S4." if args.s4 else ".")):
+        equality_constrained(args)  # first: its one-shot solves include the first dtqp.solve of the process
         if args.s4:
             rail_s4(args.s4_nt, args.repeat)
-        equality_constrained(args)
 
 
 def equality_constrained(args: argparse.Namespace) -> None:
