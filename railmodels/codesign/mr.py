@@ -100,6 +100,10 @@ GUESS_FRACTIONS = (0.0, 0.25, 0.5, 1.0)
 #: horizons simulated before the one taken as the start of a periodic steady state
 SETTLE_HORIZONS = 8
 N_DAMPERS = 4
+#: IPOPT options of the MR NLP. Its start is feasible and a good design with the voltages on their bounds (the
+#: best constant voltage is often 0): a small first barrier parameter, and a start pushed only 1e-6 of the
+#: voltage range off the bounds instead of IPOPT's 1e-2, keep IPOPT near it.
+IPOPT_OPTIONS = {"mu_init": 1e-3, "bound_push": 1e-6, "bound_frac": 1e-6}
 
 
 def smoothing_error_bound(params: MRDamperParameters, eps: float, r_max: float, z_max: float | None = None) -> float:
@@ -441,9 +445,7 @@ class MRProblem(SimultaneousProblem):
         x_scale[self.nx + 2 * N_DAMPERS:] = self.v_max
         scaling = dtqp.Scaling(x=x_scale, u=np.full(N_DAMPERS, self.v_max), p=1.0)
         method = method or self.cfg.nlp_solver or default_nlp_method()
-        # the start is feasible and a good design: a small first barrier parameter keeps IPOPT near it
-        # (33 instead of 55 iterations on the nt = 21 test case, same optimum)
-        native = {"mu_init": 1e-3} if method == "ipopt" else {}
+        native = dict(IPOPT_OPTIONS) if method == "ipopt" else {}
         sigma = 1.0
         if method == "trust-constr":  # its gtol is absolute: scale the objective to O(1) at the start
             P0 = guess.P if isinstance(guess, dtqp.Solution) else guess[2]
