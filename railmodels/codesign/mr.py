@@ -100,10 +100,9 @@ GUESS_FRACTIONS = (0.0, 0.25, 0.5, 1.0)
 #: horizons simulated before the one taken as the start of a periodic steady state
 SETTLE_HORIZONS = 8
 N_DAMPERS = 4
-#: IPOPT options of the MR NLP. Its start is feasible and a good design with the voltages on their bounds (the
-#: best constant voltage is often 0): a small first barrier parameter, and a start pushed only 1e-6 of the
-#: voltage range off the bounds instead of IPOPT's 1e-2, keep IPOPT near it.
-IPOPT_OPTIONS = {"mu_init": 1e-3, "bound_push": 1e-6, "bound_frac": 1e-6}
+#: IPOPT options of the MR NLP. Its start is feasible and a good design: a small first barrier parameter keeps
+#: IPOPT near it (33 instead of 55 iterations on the nt = 21 test case, same optimum).
+IPOPT_OPTIONS = {"mu_init": 1e-3}
 
 
 def smoothing_error_bound(params: MRDamperParameters, eps: float, r_max: float, z_max: float | None = None) -> float:
