@@ -456,13 +456,18 @@ class MRProblem(SimultaneousProblem):
 
 
 def run_mr(name: str, cfg: StudyConfig, plant: Sequence[str], theta_ref: Sequence[float], verbose: int = 0,
-           check: bool = False, **options: Any) -> CaseResult:
+           check: bool = False, guess: tuple[NDArray, NDArray] | None = None, **options: Any) -> CaseResult:
     """Build and solve one MR case from the reference plant; a :class:`~railmodels.codesign.cases.CaseResult` with
-    ``extra`` holding the device ``"mr"``, ``v_max``, ``eps``, the constant voltage of the initial guess and
-    its index, and (``check=True``) the forward-simulation errors of :meth:`MRProblem.forward_check`."""
+    ``extra`` holding the device ``"mr"``, ``v_max``, ``eps``, the constant voltage of the initial guess (``None``
+    for a given ``guess``) and its index, and (``check=True``) the forward-simulation errors of
+    :meth:`MRProblem.forward_check`. ``guess``: states and voltages ``(X, V)`` to start from at ``theta_ref``
+    instead of :meth:`MRProblem.initial_guess`."""
     start = time.perf_counter()
     case = MRProblem(cfg, plant, theta_ref)
-    X, V, P, v0 = case.initial_guess()
+    if guess is None:
+        X, V, P, v0 = case.initial_guess()
+    else:
+        (X, V), P, v0 = guess, np.ones(len(case.plant)), None
     J0 = case.index(case.mesh(), X)
     if verbose >= 1 and "progress" not in options:
         options["progress"] = progress_printer(f"{name} ({cfg.nlp_solver or default_nlp_method()})")

@@ -324,7 +324,7 @@ class _NLPRun:
         passive, active = PlantProblem(self.passive_cfg, "passive", plant), PlantProblem(cfg, "active", plant)
         result = _solve_nlp_case(job.name, job.role, cfg, plant, job.theta, passive, active, self.nested,
                                  self.verbose)
-        if result.status == "optimal_inaccurate" and job.role != "mr":
+        if result.status == "optimal_inaccurate":
             result = _polish(job.name, job.role, cfg, plant, result, self.verbose)
         result.extra["start"] = job.start
         return result
@@ -349,12 +349,17 @@ def _summary(case: CaseResult) -> dict[str, Any]:
 
 def _polish(name: str, role: str, cfg: StudyConfig, plant: Sequence[str], result: CaseResult,
             verbose: int) -> CaseResult:
-    """Re-solve a simultaneous case that stopped at an acceptable but not optimal point, from that point (its
-    plant, states and controls) with a tolerance ``POLISH_TOL`` (the certificate's complementarity gap is what
-    usually stays above its limit); the better of the two is kept."""
+    """Re-solve an NLP case that stopped at an acceptable but not optimal point, from that point (its plant,
+    states and controls) with a tolerance ``POLISH_TOL`` (the certificate's complementarity gap is what usually
+    stays above its limit); the better of the two is kept."""
     theta = np.clip(np.array(list(result.plant.values())), *cfg.plant_box(plant))
-    case = SimultaneousProblem(cfg, plant, theta, cfg.plant_box(plant), "active" if role == "simultaneous" else "damper")
-    again = run_simultaneous(name, case, result.solution, verbose=int(verbose >= 2), tol=POLISH_TOL)
+    if role == "mr":
+        start = (result.solution.X, result.solution.U)
+        again = run_mr(name, cfg, plant, theta, verbose=int(verbose >= 2), guess=start, tol=POLISH_TOL)
+    else:
+        case = SimultaneousProblem(cfg, plant, theta, cfg.plant_box(plant),
+                                   "active" if role == "simultaneous" else "damper")
+        again = run_simultaneous(name, case, result.solution, verbose=int(verbose >= 2), tol=POLISH_TOL)
     again.solve_time += result.solve_time
     return _better(result, again)
 

@@ -111,6 +111,22 @@ def test_mr_nlp_solves_with_defects_satisfied(small_study):
     assert np.max(np.abs(sol.X - X) / (np.abs(X).max(axis=0) + 1e-12)) < 1e-6
 
 
+def test_an_inaccurate_mr_result_is_polished_from_its_point(small_study):
+    """An MR solve that stops at an acceptable but not optimal point is re-solved from that point (its plant,
+    states and voltages) at the polish tolerance, and the better of the two kept (here the re-solve, optimal)."""
+    import dataclasses
+
+    from railmodels.codesign.studies import _polish
+    s3 = small_study["S3"]
+    inaccurate = dataclasses.replace(s3, status="optimal_inaccurate", extra=dict(s3.extra))
+    polished = _polish("S3", "mr", SMALL, SECONDARY, inaccurate, verbose=0)
+    assert polished is not inaccurate and polished.status == "optimal"
+    assert polished.extra["guess_voltage"] is None  # started from the given point, not the constant-voltage guess
+    assert polished.extra["guess_objective"] == pytest.approx(s3.objective, rel=1e-9)  # which is the first optimum
+    assert polished.objective <= s3.objective * (1 + 1e-9)
+    assert polished.solve_time > s3.solve_time
+
+
 def test_mr_objective_is_above_s1_nested(small_study):
     checks = {c["ordering"]: c for c in check_orderings(small_study)}
     assert checks["S1_nested <= S3"]["holds"], checks
