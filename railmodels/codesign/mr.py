@@ -101,7 +101,7 @@ GUESS_FRACTIONS = (0.0, 0.25, 0.5, 1.0)
 SETTLE_HORIZONS = 8
 N_DAMPERS = 4
 #: IPOPT options of the MR NLP. Its start is feasible and a good design: a small first barrier parameter keeps
-#: IPOPT near it (33 instead of 55 iterations on the nt = 21 test case, same optimum).
+#: IPOPT near it.
 IPOPT_OPTIONS = {"mu_init": 1e-3}
 
 
