@@ -29,6 +29,7 @@ deflection) are taken over ``[warmup, T]``, the part of the horizon the index co
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -70,6 +71,12 @@ def _passive_equivalent(cfg: StudyConfig, device: str, case: CaseResult, forces:
     return model, plant
 
 
+def _bound_measures(name: str, bound: float, values: np.ndarray, slots: Sequence[str]) -> dict[str, Any]:
+    """``{name: bound, name_active: per slot, the fraction of nodes where |value| is at the bound}``."""
+    at_bound = np.abs(values) >= bound * (1 - 1e-6)
+    return {name: bound, f"{name}_active": dict(zip(slots, map(float, np.mean(at_bound, axis=0))))}
+
+
 def case_metrics(cfg: StudyConfig, name: str, case: CaseResult) -> dict[str, Any]:
     """The measures of the module docstring for one solved case (``case.solution`` must be set)."""
     sol = case.solution
@@ -102,15 +109,11 @@ def case_metrics(cfg: StudyConfig, name: str, case: CaseResult) -> dict[str, Any
         metrics["peak_force"] = dict(zip(slots, map(float, np.max(np.abs(forces), axis=0))))
         metrics["rms_power"] = dict(zip(slots, map(float, _rms(t, forces * velocity))))
         if cfg.force_bound is not None and device == "active":
-            at_bound = np.abs(forces) >= cfg.force_bound * (1 - 1e-6)
-            metrics["force_bound"] = cfg.force_bound
-            metrics["force_bound_active"] = dict(zip(slots, map(float, np.mean(at_bound, axis=0))))
+            metrics.update(_bound_measures("force_bound", cfg.force_bound, forces, slots))
         strokes = slot_strokes(lq.model.damper_displacement_map(), sol.X[keep])
         metrics["peak_stroke"] = dict(zip(slots, map(float, np.max(np.abs(strokes), axis=0))))
         if cfg.stroke_bound is not None:
-            at_bound = np.abs(strokes) >= cfg.stroke_bound * (1 - 1e-6)
-            metrics["stroke_bound"] = cfg.stroke_bound
-            metrics["stroke_bound_active"] = dict(zip(slots, map(float, np.mean(at_bound, axis=0))))
+            metrics.update(_bound_measures("stroke_bound", cfg.stroke_bound, strokes, slots))
     if deflections:
         metrics["peak_secondary_deflection"] = float(max(np.max(np.abs(outputs[d][keep])) for d in deflections))
     model, plant = _passive_equivalent(cfg, device, case, forces, velocity, keep)

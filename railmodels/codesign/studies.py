@@ -389,10 +389,10 @@ def damper_start(case: SimultaneousProblem, active: dtqp.Solution, floor: float 
     A = case._A(np.ones(len(case.plant)))[None] - np.einsum("ij,nj,jk->nik", case.B, C, case.R)
     d = case._track_terms(t)[0]
     nx = A.shape[1]
-    eye, h = np.eye(nx), np.diff(t)
-    steps = [np.linalg.solve(eye - h[k] / 2 * A[k + 1], np.column_stack([eye + h[k] / 2 * A[k],
-                                                                         h[k] / 2 * (d[k] + d[k + 1])]))
-             for k in range(t.size - 1)]
+    eye, h = np.eye(nx), np.diff(t)[:, None, None]
+    # the TR step x_{k+1} = S_k [x_k; 1] of every interval, (N, nx, nx + 1), in one batched solve
+    steps = np.linalg.solve(eye - h / 2 * A[1:], np.concatenate([eye + h / 2 * A[:-1],
+                                                                 h / 2 * (d[:-1] + d[1:])[:, :, None]], axis=2))
 
     def run(x0: NDArray) -> NDArray:
         X = np.empty((t.size, nx))
