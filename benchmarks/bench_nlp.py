@@ -13,9 +13,10 @@ quadrature of ``rᵀ W r``, the same mesh, the same model matrices (``A(p) = A_0
 ``C(p)``, ``D``, ``W``, ``d(t)``, ``e(t)`` taken from :class:`railmodels.codesign.SimultaneousProblem`; the
 Spencer/Bouc–Wen law with the same smoothed ``|·|`` for S3), the same variable scaling (states by their size
 along the start, controls by their range, plant ``p = θ/θ_ref``; defect rows by the state scales), the same
-start and the same IPOPT options (``tol``, and for S3 ``railmodels.codesign.mr.IPOPT_OPTIONS``). Both start from
-the reference plant with the case's own initial guess (S2: the passive car's trajectory at ``c = c_ref``; S3: the
-feasible constant-voltage TR trajectory). Printed per case and mesh: wall time (build + solve; the anchor's build includes its AD graph),
+start and the same IPOPT options (``tol``, and ``railmodels.codesign.simultaneous.ipopt_options`` for S2,
+``railmodels.codesign.mr.IPOPT_OPTIONS`` for S3). Both start from the reference plant with the case's own
+initial guess (S2: the passive car's trajectory at ``c = c_ref``; S3: the feasible constant-voltage TR
+trajectory). Printed per case and mesh: wall time (build + solve; the anchor's build includes its AD graph),
 iterations, objective, status, and the ratios dtqp IPOPT / anchor and trust-constr / dtqp IPOPT; objectives
 are compared at 1e-6 relative.
 """
@@ -37,7 +38,8 @@ from railmodels.codesign import (
     SimultaneousProblem,
     StudyConfig,
 )
-from railmodels.codesign.mr import IPOPT_OPTIONS
+from railmodels.codesign.mr import IPOPT_OPTIONS as MR_IPOPT_OPTIONS
+from railmodels.codesign.simultaneous import ipopt_options
 from railmodels.vehicle import THESIS_REFERENCE_SECONDARY
 from report import Report, add_report_argument
 
@@ -55,7 +57,7 @@ def s2_case(cfg: StudyConfig) -> tuple[SimultaneousProblem, tuple, dtqp.Scaling,
     U0 = np.full((guess.t.size, N_DAMPERS), c_ref)
     scaling = dtqp.Scaling(x=np.maximum(np.max(np.abs(guess.X), axis=0), 1e-6), u=np.maximum(np.max(U0, axis=0), 1.0),
                            p=1.0)
-    return case, (guess.X, U0, np.ones(3)), scaling, {}, guess
+    return case, (guess.X, U0, np.ones(3)), scaling, ipopt_options(cfg), guess
 
 
 def s3_case(cfg: StudyConfig) -> tuple[MRProblem, tuple, dtqp.Scaling, dict, None]:
@@ -65,7 +67,7 @@ def s3_case(cfg: StudyConfig) -> tuple[MRProblem, tuple, dtqp.Scaling, dict, Non
     x_scale = np.maximum(np.max(np.abs(X), axis=0), 1e-6)
     x_scale[case.nx + 2 * N_DAMPERS:] = case.v_max
     return case, (X, V, P), dtqp.Scaling(x=x_scale, u=np.full(N_DAMPERS, case.v_max), p=1.0), \
-        dict(IPOPT_OPTIONS), None
+        dict(MR_IPOPT_OPTIONS), None
 
 
 def run_dtqp(name: str, cfg: StudyConfig, method: str) -> dict:

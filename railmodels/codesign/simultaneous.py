@@ -45,6 +45,16 @@ from .cases import CaseResult, PlantProblem, StudyConfig
 DAMPER_RANGE = (0.0, 5.5e5)
 #: trust-constr's first barrier parameter and barrier tolerance for these cases' starts (see SimultaneousProblem.solve)
 START_BARRIER = 1e-8
+#: IPOPT options of the simultaneous NLPs on a periodic configuration: MUMPS with the approximate minimum degree
+#: ordering. The periodic boundary rows close the chain of stages into a ring, on which MUMPS' automatic choice of
+#: ordering factors the indefinite KKT systems of the damper case more slowly.
+PERIODIC_IPOPT_OPTIONS = {"mumps_pivot_order": 0}
+
+
+def ipopt_options(cfg: StudyConfig) -> dict[str, Any]:
+    """IPOPT options of the simultaneous NLPs of ``cfg`` (:data:`PERIODIC_IPOPT_OPTIONS` for ``initial="periodic"``,
+    else IPOPT's defaults)."""
+    return dict(PERIODIC_IPOPT_OPTIONS) if cfg.initial == "periodic" else {}
 
 
 def with_sparsity(problem: NLProblem, L_hess: Any = None) -> NLProblem:
@@ -264,7 +274,7 @@ class SimultaneousProblem:
         scaling = dtqp.Scaling(x=x_scale, u=u_scale, p=1.0)
         method = method or self.cfg.nlp_solver or default_nlp_method()
         native = ({"initial_barrier_parameter": START_BARRIER, "initial_barrier_tolerance": START_BARRIER}
-                  if method == "trust-constr" else {})
+                  if method == "trust-constr" else ipopt_options(self.cfg) if method == "ipopt" else {})
         return solve_nlp(self.problem(), nt=self.cfg.nt, defects="TR", quadrature="CTR",
                          initial_guess=(guess.X, U0, np.ones(len(self.plant))), scaling=scaling, method=method,
                          options={"max_iter": max_iter, "native": native, **({} if tol is None else {"tol": tol})},
