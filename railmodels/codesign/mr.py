@@ -101,7 +101,7 @@ GUESS_FRACTIONS = (0.0, 0.25, 0.5, 1.0)
 SETTLE_HORIZONS = 8
 N_DAMPERS = 4
 #: IPOPT options of the MR NLP. Its start is feasible and a good design: a small first barrier parameter keeps
-#: IPOPT near it.
+#: IPOPT near it (and trust-constr, which :meth:`MRProblem.solve` starts with the same one).
 IPOPT_OPTIONS = {"mu_init": 1e-3}
 
 
@@ -435,7 +435,8 @@ class MRProblem(SimultaneousProblem):
     def solve(self, guess: tuple[NDArray, NDArray, NDArray] | dtqp.Solution | None = None, verbose: int = 0,
               max_iter: int = 500, method: str | None = None, tol: float = 1e-8, progress: Any = None
               ) -> dtqp.Solution:
-        """Solve the MR NLP from ``guess`` (default :meth:`initial_guess`, which starts at the reference plant)."""
+        """Solve the MR NLP from ``guess`` (default :meth:`initial_guess`, which starts at the reference plant);
+        IPOPT and trust-constr both start with the barrier parameter ``IPOPT_OPTIONS["mu_init"]``."""
         if guess is None:
             X, V, P, _ = self.initial_guess()
             guess = (X, V, P)
@@ -444,7 +445,9 @@ class MRProblem(SimultaneousProblem):
         x_scale[self.nx + 2 * N_DAMPERS:] = self.v_max
         scaling = dtqp.Scaling(x=x_scale, u=np.full(N_DAMPERS, self.v_max), p=1.0)
         method = method or self.cfg.nlp_solver or default_nlp_method()
-        native = dict(IPOPT_OPTIONS) if method == "ipopt" else {}
+        mu0 = IPOPT_OPTIONS["mu_init"]
+        native = dict(IPOPT_OPTIONS) if method == "ipopt" else {"initial_barrier_parameter": mu0,
+                                                                "initial_barrier_tolerance": mu0}
         sigma = 1.0
         if method == "trust-constr":  # its gtol is absolute: scale the objective to O(1) at the start
             P0 = guess.P if isinstance(guess, dtqp.Solution) else guess[2]
