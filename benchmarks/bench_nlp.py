@@ -4,6 +4,7 @@ trust-constr against a hand-written CasADi anchor, in one run.
     python benchmarks/bench_nlp.py                      # S2 and S3 at nt = 101 and 401 (T = 1 s)
     python benchmarks/bench_nlp.py --nt 101 --cases S2 --no-trust-constr
     python benchmarks/bench_nlp.py --nt 41 --horizon 0.4      # the study's --quick mesh, with trust-constr
+    python benchmarks/bench_nlp.py --nt 101 --initial periodic --start nested   # the study's default case
 
 Each mode (its arguments) writes its own section of ``benchmarks/README.md``.
 
@@ -14,11 +15,13 @@ quadrature of ``rᵀ W r``, the same mesh, the same model matrices (``A(p) = A_0
 Spencer/Bouc–Wen law with the same smoothed ``|·|`` for S3), the same variable scaling (states by their size
 along the start, controls by their range, plant ``p = θ/θ_ref``; defect rows by the state scales), the same
 start and the same IPOPT options (``tol``, and ``railmodels.codesign.simultaneous.ipopt_options`` for S2,
-``railmodels.codesign.mr.IPOPT_OPTIONS`` for S3). Both start from the reference plant with the case's own
-initial guess (S2: the passive car's trajectory at ``c = c_ref``; S3: the feasible constant-voltage TR
-trajectory). Printed per case and mesh: wall time (build + solve; the anchor's build includes its AD graph),
-iterations, objective, status, and the ratios dtqp IPOPT / anchor and trust-constr / dtqp IPOPT; objectives
-are compared at 1e-6 relative.
+``railmodels.codesign.mr.IPOPT_OPTIONS`` for S3). Both start from the reference plant (``--start nested``: the
+S1 nested optimum's plant, the study's second start) with the case's own initial guess (S2: the passive car's
+trajectory at ``c = c_ref``; S3: the feasible constant-voltage TR trajectory). The car starts from rest,
+``x(0) = 0``, or (``--initial periodic``, the study's default) is in its periodic steady state ``x(0) = x(T)``
+over one track period. Printed per case and mesh: wall time (build + solve; the anchor's build includes its AD
+graph), iterations, objective, status, and the ratios dtqp IPOPT / anchor and trust-constr / dtqp IPOPT;
+objectives are compared at 1e-6 relative.
 """
 from __future__ import annotations
 
@@ -40,6 +43,7 @@ from railmodels.codesign import (
 )
 from railmodels.codesign.mr import IPOPT_OPTIONS as MR_IPOPT_OPTIONS
 from railmodels.codesign.simultaneous import ipopt_options
+from railmodels.codesign.studies import nested_study
 from railmodels.vehicle import THESIS_REFERENCE_SECONDARY
 from report import Report, add_report_argument
 
@@ -47,11 +51,12 @@ THETA_REF = [THESIS_REFERENCE_SECONDARY[n] for n in SECONDARY]
 N_DAMPERS = 4
 
 
-def s2_case(cfg: StudyConfig) -> tuple[SimultaneousProblem, tuple, dtqp.Scaling, dict, dtqp.Solution]:
-    """The S2 case, its start ``(X, U, P)``, scaling and IPOPT options (as ``SimultaneousProblem.solve``), and the
-    passive car's QP solution the start comes from."""
-    case = SimultaneousProblem(cfg, SECONDARY, THETA_REF, STIFFNESS_BOUNDS, "damper")
-    lq, _ = PlantProblem(cfg, "passive", SECONDARY)(THETA_REF)
+def s2_case(cfg: StudyConfig, theta: list[float]) -> tuple[SimultaneousProblem, tuple, dtqp.Scaling, dict,
+                                                           dtqp.Solution]:
+    """The S2 case from the plant ``theta`` [N/m], its start ``(X, U, P)``, scaling and IPOPT options (as
+    ``SimultaneousProblem.solve``), and the passive car's QP solution the start comes from."""
+    case = SimultaneousProblem(cfg, SECONDARY, theta, STIFFNESS_BOUNDS, "damper")
+    lq, _ = PlantProblem(cfg, "passive", SECONDARY)(theta)
     guess = dtqp.solve(lq, nt=cfg.nt, defects="TR", quadrature="CTR")
     c_ref = case.lq.model.vehicle.suspension.c_sy
     U0 = np.full((guess.t.size, N_DAMPERS), c_ref)
@@ -60,9 +65,9 @@ def s2_case(cfg: StudyConfig) -> tuple[SimultaneousProblem, tuple, dtqp.Scaling,
     return case, (guess.X, U0, np.ones(3)), scaling, ipopt_options(cfg), guess
 
 
-def s3_case(cfg: StudyConfig) -> tuple[MRProblem, tuple, dtqp.Scaling, dict, None]:
-    """The S3 case, its start, scaling and IPOPT options (as ``MRProblem.solve``)."""
-    case = MRProblem(cfg, SECONDARY, THETA_REF)
+def s3_case(cfg: StudyConfig, theta: list[float]) -> tuple[MRProblem, tuple, dtqp.Scaling, dict, None]:
+    """The S3 case from the plant ``theta`` [N/m], its start, scaling and IPOPT options (as ``MRProblem.solve``)."""
+    case = MRProblem(cfg, SECONDARY, theta)
     X, V, P, _ = case.initial_guess()
     x_scale = np.maximum(np.max(np.abs(X), axis=0), 1e-6)
     x_scale[case.nx + 2 * N_DAMPERS:] = case.v_max
@@ -70,8 +75,8 @@ def s3_case(cfg: StudyConfig) -> tuple[MRProblem, tuple, dtqp.Scaling, dict, Non
         dict(MR_IPOPT_OPTIONS), None
 
 
-def run_dtqp(name: str, cfg: StudyConfig, method: str) -> dict:
-    case, guess, _, _, qp = (s2_case if name == "S2" else s3_case)(cfg)
+def run_dtqp(name: str, cfg: StudyConfig, theta: list[float], method: str) -> dict:
+    case, guess, _, _, qp = (s2_case if name == "S2" else s3_case)(cfg, theta)
     start = time.perf_counter()
     if name == "S2":
         sol = case.solve(qp, c_ref=float(guess[1][0, 0]), method=method)
@@ -82,10 +87,10 @@ def run_dtqp(name: str, cfg: StudyConfig, method: str) -> dict:
 
 
 # -- the CasADi anchor -------------------------------------------------------------------------------------------
-def run_casadi(name: str, cfg: StudyConfig) -> dict:
+def run_casadi(name: str, cfg: StudyConfig, theta: list[float]) -> dict:
     import casadi as ca
 
-    case, (X0, U0, P0), scaling, native, _ = (s2_case if name == "S2" else s3_case)(cfg)
+    case, (X0, U0, P0), scaling, native, _ = (s2_case if name == "S2" else s3_case)(cfg, theta)
     start = time.perf_counter()
     t = np.linspace(0.0, cfg.horizon, cfg.nt)
     h = np.diff(t)
@@ -132,7 +137,10 @@ def run_casadi(name: str, cfg: StudyConfig) -> dict:
     objective = ca.mtimes(Lk, ca.DM(w))
     zvar = ca.vertcat(ca.vec(Xt), ca.vec(Ut), Pt)
     lo_x, hi_x = np.full((nx, nt), -np.inf), np.full((nx, nt), np.inf)
-    lo_x[:, 0] = hi_x[:, 0] = 0.0
+    if cfg.initial == "periodic":                           # x(0) = x(T), scaled like the defects
+        defects = ca.vertcat(ca.vec(defects), (Xp[:, 0] - Xp[:, -1]) / ca.DM(xs))
+    else:                                                   # x(0) = 0
+        lo_x[:, 0] = hi_x[:, 0] = 0.0
     u_lo, u_hi = (DAMPER_RANGE if name == "S2" else (0.0, case.v_max))
     lo = np.concatenate([lo_x.ravel("F"), np.full(nu * nt, u_lo) / np.tile(us, nt), case.p_bounds[0] / ps])
     hi = np.concatenate([hi_x.ravel("F"), np.full(nu * nt, u_hi) / np.tile(us, nt), case.p_bounds[1] / ps])
@@ -150,7 +158,11 @@ def run_casadi(name: str, cfg: StudyConfig) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--nt", type=int, nargs="+", default=[101, 401])
-    parser.add_argument("--horizon", type=float, default=1.0)
+    parser.add_argument("--horizon", type=float, default=1.0, help="T [s] of a run from rest")
+    parser.add_argument("--initial", choices=["rest", "periodic"], default="rest",
+                        help="from rest over --horizon, or the study's periodic steady state over one track period")
+    parser.add_argument("--start", choices=["reference", "nested"], default="reference",
+                        help="the start plant: the reference car's, or the nested co-design optimum's (S1 nested)")
     parser.add_argument("--cases", nargs="+", default=["S2", "S3"], choices=["S2", "S3"])
     parser.add_argument("--no-trust-constr", action="store_true", help="skip the trust-constr runs")
     add_report_argument(parser)
@@ -166,11 +178,17 @@ def run(args: argparse.Namespace) -> None:
     print(f"{'case':4s} {'nt':>4s} {'solver':26s} {'time [s]':>9s} {'iter':>5s} {'objective':>16s} {'status':18s} "
           f"{'ratio':>14s}")
     for nt in args.nt:
-        cfg = StudyConfig(nt=nt, horizon=args.horizon)
+        cfg = (StudyConfig.steady_state(periods=1, nt=nt) if args.initial == "periodic"
+               else StudyConfig(nt=nt, horizon=args.horizon))
+        theta = THETA_REF
+        if args.start == "nested":  # not timed: the study solves it before the NLP cases
+            nested = nested_study(cfg, PlantProblem(cfg, "active", SECONDARY), THETA_REF)
+            theta = [nested.plant[n] for n in SECONDARY]
+            print(f"start plant (S1 nested, nt {nt}): " + ", ".join(f"{n} {v:.4g}" for n, v in nested.plant.items()))
         for name in args.cases:
-            rows = [run_casadi(name, cfg), run_dtqp(name, cfg, "ipopt")]
+            rows = [run_casadi(name, cfg, theta), run_dtqp(name, cfg, theta, "ipopt")]
             if not args.no_trust_constr:
-                rows.append(run_dtqp(name, cfg, "trust-constr"))
+                rows.append(run_dtqp(name, cfg, theta, "trust-constr"))
             anchor, ipopt = rows[0], rows[1]
             for r in rows:
                 ratio = "" if r is anchor else (f"{r['time'] / anchor['time']:.2f}x anchor" if r is ipopt
