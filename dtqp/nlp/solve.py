@@ -419,7 +419,8 @@ def _run_ipopt(sc: _Scaled, zt0: NDArray, opts: SolverOptions, hessian: str, ver
     exact = hessian == "exact"
     callbacks, cl, cu = _ipopt_callbacks(sc, exact, progress)
     nlp = cyipopt.Problem(n=sc.tr.n, m=cl.size, problem_obj=callbacks, lb=sc.lb, ub=sc.ub, cl=cl, cu=cu)
-    _set_ipopt_options(nlp, cyipopt, opts, verbose, exact)
+    n_comp = int(np.isfinite(sc.lb).sum() + np.isfinite(sc.ub).sum()) + sc.Aineq.shape[0]
+    _set_ipopt_options(nlp, cyipopt, opts, verbose, exact, n_comp)
     zt, info = nlp.solve(zt0)
     status = _IPOPT_STATUS.get(int(info["status"]), Status.SOLVER_ERROR)
     y = np.asarray(info["mult_g"])
@@ -508,10 +509,15 @@ def _ipopt_callbacks(sc: _Scaled, exact: bool, progress: Progress | None) -> tup
     return _Problem(), cl, cu
 
 
-def _set_ipopt_options(nlp: Any, cyipopt: ModuleType, opts: SolverOptions, verbose: int, exact: bool) -> None:
-    """The dtqp options in IPOPT's names, then ``opts.native`` unchanged."""
+def _set_ipopt_options(nlp: Any, cyipopt: ModuleType, opts: SolverOptions, verbose: int, exact: bool,
+                       n_comp: int) -> None:
+    """The dtqp options in IPOPT's names, then ``opts.native`` unchanged.
+
+    IPOPT's ``compl_inf_tol`` bounds the largest complementarity product of the ``n_comp`` bounds and inequality
+    rows; the certificate's gap sums them (over ``1 + |objective|``), so it is ``0.1 KKT_TOL / n_comp``: an
+    optimum IPOPT accepts then meets the certificate's gap tolerance."""
     settings = {"tol": opts.tol, "max_iter": int(opts.max_iter), "print_level": {0: 0, 1: 0, 2: 5, 3: 8}[verbose],
-                "sb": "yes"}
+                "sb": "yes", "compl_inf_tol": 0.1 * KKT_TOL / max(n_comp, 1)}
     if not exact:
         settings["hessian_approximation"] = "limited-memory"
     settings.update(opts.native)

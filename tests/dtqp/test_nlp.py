@@ -14,6 +14,7 @@ import scipy.sparse as sp
 import dtqp
 from dtqp.errors import SolverNotInstalledError, UnknownNameError, ValidationError
 from dtqp.nlp import NLProblem, NLPTranscription, fd_jacobian, group_columns, solve_nlp
+from dtqp.nlp.solve import KKT_TOL
 from tests.conftest import PEER_CASES
 
 try:  # a broken install (library missing) counts as not installed
@@ -403,6 +404,20 @@ def test_ipopt_nonlinear_agrees_with_trust_constr(hessian):
     assert sol.status is dtqp.Status.OPTIMAL, sol.message
     assert abs(sol.objective - ref.objective) < 1e-6 * abs(ref.objective)
     np.testing.assert_allclose(sol.multipliers.defects, ref.multipliers.defects, atol=1e-4)
+
+
+@pytest.mark.skipif(not HAS_IPOPT, reason="cyipopt not installed")
+def test_ipopt_optimum_meets_the_certificate_gap():
+    """The certificate sums the complementarity products of the 2 nt + 2 bounds; IPOPT's compl_inf_tol (its largest
+    product) is set from it, so IPOPT's optimum is certified also at a loose tol. With IPOPT's own compl_inf_tol
+    the same solve ends with a gap above KKT_TOL (optimal_inaccurate), above the certified optimum by no more than
+    that gap bounds."""
+    problem, loose = bounded_plant_problem(), {"tol": 1e-6}
+    sol = solve_nlp(problem, nt=201, method="ipopt", options=loose)
+    assert sol.status is dtqp.Status.OPTIMAL and sol.certificate.gap <= KKT_TOL, sol.message
+    own = solve_nlp(problem, nt=201, method="ipopt", options={**loose, "native": {"compl_inf_tol": 1e-4}})
+    assert own.status is dtqp.Status.OPTIMAL_INACCURATE and own.certificate.gap > KKT_TOL
+    assert 0 < own.objective - sol.objective <= own.certificate.gap * (1 + abs(own.objective))
 
 
 def test_user_scaling_changes_nothing_but_the_conditioning():
