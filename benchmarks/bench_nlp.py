@@ -14,14 +14,14 @@ quadrature of ``rᵀ W r``, the same mesh, the same model matrices (``A(p) = A_0
 ``C(p)``, ``D``, ``W``, ``d(t)``, ``e(t)`` taken from :class:`railmodels.codesign.SimultaneousProblem`; the
 Spencer/Bouc–Wen law with the same smoothed ``|·|`` for S3), the same variable scaling (states by their size
 along the start, controls by their range, plant ``p = θ/θ_ref``; defect rows by the state scales), the same
-start and the same IPOPT options (``tol``, and ``railmodels.codesign.simultaneous.ipopt_options`` for S2,
-``railmodels.codesign.mr.IPOPT_OPTIONS`` for S3). Both start from the reference plant (``--start nested``: the
-S1 nested optimum's plant, the study's second start) with the case's own initial guess (S2: the passive car's
-trajectory at ``c = c_ref``; S3: the feasible constant-voltage TR trajectory). The car starts from rest,
-``x(0) = 0``, or (``--initial periodic``, the study's default) is in its periodic steady state ``x(0) = x(T)``
-over one track period. Printed per case and mesh: wall time (build + solve; the anchor's build includes its AD
-graph), iterations, objective, status, and the ratios dtqp IPOPT / anchor and trust-constr / dtqp IPOPT;
-objectives are compared at 1e-6 relative.
+start and the same IPOPT options (``tol``, ``compl_inf_tol`` as dtqp.nlp sets it, and
+``railmodels.codesign.simultaneous.ipopt_options`` for S2, ``railmodels.codesign.mr.IPOPT_OPTIONS`` for S3). Both
+start from the reference plant (``--start nested``: the S1 nested optimum's plant, the study's second start) with
+the case's own initial guess (S2: the passive car's trajectory at ``c = c_ref``; S3: the feasible
+constant-voltage TR trajectory). The car starts from rest, ``x(0) = 0``, or (``--initial periodic``, the study's
+default) is in its periodic steady state ``x(0) = x(T)`` over one track period. Printed per case and mesh: wall
+time (build + solve; the anchor's build includes its AD graph), iterations, objective, status, and the ratios
+dtqp IPOPT / anchor and trust-constr / dtqp IPOPT; objectives are compared at 1e-6 relative.
 """
 from __future__ import annotations
 
@@ -32,6 +32,7 @@ import time
 import numpy as np
 
 import dtqp
+from dtqp.nlp.solve import KKT_TOL
 from railmodels.codesign import (
     DAMPER_RANGE,
     SECONDARY,
@@ -145,7 +146,9 @@ def run_casadi(name: str, cfg: StudyConfig, theta: list[float]) -> dict:
     lo = np.concatenate([lo_x.ravel("F"), np.full(nu * nt, u_lo) / np.tile(us, nt), case.p_bounds[0] / ps])
     hi = np.concatenate([hi_x.ravel("F"), np.full(nu * nt, u_hi) / np.tile(us, nt), case.p_bounds[1] / ps])
     z0 = np.concatenate([(X0 / xs).T.ravel("F"), (U0 / us).T.ravel("F"), P0 / ps])
-    opts = {"ipopt": {"tol": 1e-8, "max_iter": 3000, "print_level": 0, "sb": "yes", **native}, "print_time": False}
+    n_comp = int(np.isfinite(lo).sum() + np.isfinite(hi).sum())  # compl_inf_tol as dtqp.nlp sets it
+    opts = {"ipopt": {"tol": 1e-8, "max_iter": 3000, "print_level": 0, "sb": "yes",
+                      "compl_inf_tol": 0.1 * KKT_TOL / n_comp, **native}, "print_time": False}
     solver = ca.nlpsol("anchor", "ipopt", {"x": zvar, "f": objective, "g": ca.vec(defects)}, opts)
     out = solver(x0=z0, lbx=lo, ubx=hi, lbg=0.0, ubg=0.0)
     elapsed = time.perf_counter() - start

@@ -266,7 +266,8 @@ class SimultaneousProblem:
         default 0.1): the study's starts — the certified QP optimum at the start plant for the active case, the
         damping coefficients projected from it and their TR states for the damper case — satisfy every defect
         and are near a local optimum, which a large barrier parameter would first leave for the centre of the
-        bounds (plant and damper coefficients) and then walk back to."""
+        bounds (plant and damper coefficients) and then walk back to. With IPOPT the options are
+        :func:`ipopt_options`."""
         nu = self.B.shape[1]
         U0 = guess.U if self.device == "active" or c_ref is None else np.full((guess.t.size, nu), c_ref)
         x_scale = np.maximum(np.max(np.abs(guess.X), axis=0), 1e-6)
@@ -274,7 +275,7 @@ class SimultaneousProblem:
         scaling = dtqp.Scaling(x=x_scale, u=u_scale, p=1.0)
         method = method or self.cfg.nlp_solver or default_nlp_method()
         native = ({"initial_barrier_parameter": START_BARRIER, "initial_barrier_tolerance": START_BARRIER}
-                  if method == "trust-constr" else ipopt_options(self.cfg) if method == "ipopt" else {})
+                  if method == "trust-constr" else ipopt_options(self.cfg))
         return solve_nlp(self.problem(), nt=self.cfg.nt, defects="TR", quadrature="CTR",
                          initial_guess=(guess.X, U0, np.ones(len(self.plant))), scaling=scaling, method=method,
                          options={"max_iter": max_iter, "native": native, **({} if tol is None else {"tol": tol})},

@@ -408,8 +408,8 @@ def test_ipopt_nonlinear_agrees_with_trust_constr(hessian):
 
 @pytest.mark.skipif(not HAS_IPOPT, reason="cyipopt not installed")
 def test_ipopt_optimum_meets_the_certificate_gap():
-    """The certificate sums the complementarity products of the 2 nt + 2 bounds; IPOPT's compl_inf_tol (its largest
-    product) is set from it, so IPOPT's optimum is certified also at a loose tol. With IPOPT's own compl_inf_tol
+    """The certificate sums the complementarity products over the bounds (2 nt + 6 here); IPOPT's compl_inf_tol (its
+    largest product) is set from it, so IPOPT's optimum is certified also at a loose tol. With IPOPT's own compl_inf_tol
     the same solve ends with a gap above KKT_TOL (optimal_inaccurate), above the certified optimum by no more than
     that gap bounds."""
     problem, loose = bounded_plant_problem(), {"tol": 1e-6}
