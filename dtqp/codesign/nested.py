@@ -293,8 +293,13 @@ class _LocalRun:
     def __call__(self, theta_start: NDArray) -> CodesignResult:
         start = time.perf_counter()
         inner = NestedCodesign(self.build, theta_start, self.transcription, self.solve_options)
-        to_nat = np.exp if self.log_scale else (lambda s: s)
         to_opt = np.log if self.log_scale else (lambda t: t)
+
+        def to_nat(s: NDArray) -> NDArray:
+            if not self.log_scale:
+                return s
+            theta = np.exp(s)  # exp(log θ) can round past a bound: the plant stays in its box
+            return theta if self.bounds is None else np.clip(theta, self.bounds[:, 0], self.bounds[:, 1])
         exact = self.gradient == "exact"
         if self.verbose >= 2:
             print(f"{'solve':>5} {'objective':>16} " + " ".join(f"{n:>12}" for n in self.names) + "  status")

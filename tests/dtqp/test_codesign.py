@@ -48,6 +48,17 @@ def test_nested_exact_gradient_reaches_a_certified_stationary_point(exact_result
     assert np.all(r.theta >= lo) and np.all(r.theta <= hi)
 
 
+def test_log_scale_optimum_on_a_bound_stays_in_the_box():
+    """An optimum on the upper bound b_s = 310, whose exp(log(310)) rounds above 310: the plant returned (and every
+    plant evaluated) lies in the box."""
+    hi = 310.0
+    assert np.exp(np.log(hi)) > hi
+    r = nested_codesign(qc.build, np.array([2e4, 4e2]), [qc.BOUNDS[0], (qc.BOUNDS[1][0], hi)], log_scale=True,
+                        transcription={"nt": 101})
+    assert r.success and r.theta[1] == hi
+    assert all(h.theta[1] <= hi for h in r.history)
+
+
 def test_exact_and_finite_difference_outer_gradients_agree(exact_result):
     fd = nested_codesign(qc.build, THETA0, qc.BOUNDS, names=["k_s", "b_s"], log_scale=True, gradient="fd",
                          transcription=NT)
