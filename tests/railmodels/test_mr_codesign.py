@@ -192,7 +192,8 @@ def test_study_command_writes_s3(tmp_path):
 
 def test_trust_constr_path_without_ipopt():
     """The scipy path (what default_nlp_method picks without cyipopt), objective scaled to O(1) at the start:
-    it reaches IPOPT's optimum (36 iterations here; the barrier gap stays above 1e-6, so "inaccurate")."""
+    it reaches IPOPT's optimum (50 iterations here from the first barrier parameter of mr.IPOPT_OPTIONS, with the
+    complementarity gap below 1e-6)."""
     case = MRProblem(StudyConfig(nt=11, horizon=0.01), SECONDARY, THETA_REF)
     X, V, P, _ = case.initial_guess()
     sol = case.solve((X, V, P), method="trust-constr", max_iter=300)
