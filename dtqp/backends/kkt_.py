@@ -23,11 +23,18 @@ LU (SuperLU), recorded in ``info["fallback_from"]``; :func:`dtqp.solve` checks c
 backend runs, but a caller using this backend directly on a non-convex QP should pin
 ``method="qdldl"`` (then a wrong inertia is a ``NUMERICAL_ERROR`` status naming the inertia).
 
+Unless ``native["method"]`` is given, an LDLᵀ solve whose refinement stalls above ``tol`` (no pivoting: an
+ill-conditioned ``K`` in physical units loses accuracy) is also repeated with pivoting LU, and the smaller
+residual is kept.
+
 Status: ``OPTIMAL`` when the refined relative residual is ``≤ tol``; ``OPTIMAL_INACCURATE`` when it is
-``≤ √tol``; otherwise ``INFEASIBLE`` if the residual sits in the equality rows (``A z = b`` inconsistent,
-``A`` rank-deficient), ``UNBOUNDED`` if it sits in the stationarity rows (a direction of zero curvature
-with descent), and ``NUMERICAL_ERROR`` for a failed factorisation. Native options: ``delta``,
-``max_refine``, ``method`` (``"qdldl"`` or ``"splu"``).
+``≤ √tol``. Otherwise a status needs evidence: ``INFEASIBLE`` when the equality residual ``w = A z − b`` is a
+Farkas certificate (``‖Aᵀ w‖∞ ≤ √tol · max|A| · ‖w‖∞``: the regularized solve approaches the least-squares
+``A z ≈ b``, whose residual is orthogonal to the columns of ``A``, so ``bᵀ w ≈ −‖w‖² ≠ 0`` shows ``A z = b``
+inconsistent); ``UNBOUNDED`` when ``d = z / ‖z‖∞`` is a descent direction of zero curvature in the null space
+(``‖H d‖∞ ≤ √tol · max|H|``, ``‖A d‖∞ ≤ √tol · max|A|``, ``fᵀ d < 0``: the regularized solve grows ``z``
+along it like ``1/δ``); ``NUMERICAL_ERROR`` for a failed factorisation and for a residual that stalls without
+either certificate. Native options: ``delta``, ``max_refine``, ``method`` (``"qdldl"`` or ``"splu"``).
 """
 from __future__ import annotations
 
@@ -92,6 +99,7 @@ class KKTBackend(Backend):
         K_reg = (K + sp.diags(np.concatenate([np.full(n, delta), np.full(m, -delta)]))).tocsc()
 
         start = time.perf_counter()
+        tol = float(options.tol)
         solve_reg, method, failures = self._factor_with_retry(K_reg, n, m, settings)
         if solve_reg is None:
             return BackendResult(
@@ -100,16 +108,26 @@ class KKTBackend(Backend):
                 info={"method": method},
             )
         x, r, norms, steps = _refine(K, rhs, solve_reg, settings.max_refine)
+        rel_stat, rel_eq = _relative_residuals(qp, x, r)
+        reused = self._reused
+        if max(rel_stat, rel_eq) > tol and method == "qdldl" and not settings.pinned:
+            failures.append(f"qdldl: relative residual {max(rel_stat, rel_eq):.2e} after {steps} refinement steps")
+            self._pattern = self._solver = None
+            lu = self._factor(K_reg, n, m, "splu")
+            x_lu, r_lu, norms_lu, steps_lu = _refine(K, rhs, lu, settings.max_refine)
+            stat_lu, eq_lu = _relative_residuals(qp, x_lu, r_lu)
+            if max(stat_lu, eq_lu) < max(rel_stat, rel_eq):
+                x, r, norms, steps, rel_stat, rel_eq, method = x_lu, r_lu, norms_lu, steps_lu, stat_lu, eq_lu, "splu"
         elapsed = time.perf_counter() - start
 
-        rel_stat, rel_eq = _relative_residuals(qp, x, r)
         rel = max(rel_stat, rel_eq)
-        status = _status(rel_stat, rel_eq, x, float(options.tol))
+        status, evidence = _status(qp, x, r, rel_stat, rel_eq, tol)
         info = {"method": method, "fallback_from": failures, "residuals": norms, "relative_residual": rel,
-                "delta": delta, "reused": self._reused}
+                "delta": delta, "reused": reused}
         result = BackendResult(
             status=status, z=None, iterations=steps, solve_time=elapsed,
-            message=f"kkt ({method}): relative residual {rel:.2e} after {steps} refinement steps", info=info,
+            message=f"kkt ({method}): relative residual {rel:.2e} after {steps} refinement steps"
+                    + (f"; {evidence}" if evidence else ""), info=info,
         )
         if status.is_optimal:
             result.z, result.y_eq = x[:n].copy(), x[n:].copy()
@@ -211,13 +229,32 @@ def _relative_residuals(qp: QPData, x: NDArray, r: NDArray) -> tuple[float, floa
     return float(rel_stat), float(rel_eq)
 
 
-def _status(rel_stat: float, rel_eq: float, x: NDArray, tol: float) -> Status:
-    """The status of a refined solve (see the module docstring)."""
+def _status(qp: QPData, x: NDArray, r: NDArray, rel_stat: float, rel_eq: float, tol: float
+            ) -> tuple[Status, str]:
+    """The status of a refined solve and, when it is not optimal, what shows it (see the module docstring)."""
     rel = max(rel_stat, rel_eq)
     if rel <= tol:
-        return Status.OPTIMAL
+        return Status.OPTIMAL, ""
     if rel <= np.sqrt(tol):
-        return Status.OPTIMAL_INACCURATE
+        return Status.OPTIMAL_INACCURATE, ""
     if not np.all(np.isfinite(x)):
-        return Status.NUMERICAL_ERROR
-    return Status.INFEASIBLE if rel_eq >= rel_stat else Status.UNBOUNDED
+        return Status.NUMERICAL_ERROR, "a non-finite solution"
+    n, inf, rtol = qp.n, np.inf, np.sqrt(tol)
+    z = x[:n]
+    a_max = float(np.abs(qp.Aeq.data).max(initial=0.0))
+    h_max = float(np.abs(qp.H.data).max(initial=0.0))
+    w = -r[n:]  # A z - b
+    w_norm = np.linalg.norm(w, inf) if w.size else 0.0
+    if rel_eq > 0 and w_norm > 0 and np.linalg.norm(qp.Aeq.T @ w, inf) <= rtol * max(a_max, 1.0) * w_norm:
+        return Status.INFEASIBLE, (f"the equality residual w = Aeq z - beq is orthogonal to the columns of Aeq "
+                                   f"(beq'w = {float(qp.beq @ w):.2e}): Aeq z = beq is inconsistent")
+    z_norm = np.linalg.norm(z, inf)
+    if z_norm > 0:
+        d = z / z_norm
+        Ad = qp.Aeq @ d if qp.Aeq.shape[0] else np.zeros(0)
+        if (np.linalg.norm(qp.H @ d, inf) <= rtol * max(h_max, 1.0) and np.linalg.norm(Ad, inf) <= rtol
+                * max(a_max, 1.0) and float(qp.f @ d) < 0):
+            return Status.UNBOUNDED, (f"z grows along a direction d of zero curvature with Aeq d = 0 and f'd = "
+                                      f"{float(qp.f @ d):.2e} < 0: the objective has no minimum")
+    return Status.NUMERICAL_ERROR, ("the refinement stalled with neither a certificate of infeasibility nor one of "
+                                    "unboundedness (an ill-conditioned KKT matrix)")

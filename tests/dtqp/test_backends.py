@@ -279,6 +279,36 @@ def test_kkt_wrong_inertia_is_a_numerical_error_status():
     assert "H must be positive definite on the null space of Aeq" in result.message
 
 
+def test_kkt_stalled_ldl_is_repeated_with_pivoting_lu(rng, monkeypatch):
+    """An LDLᵀ solve (no pivoting) whose refinement stalls above tol is repeated with pivoting LU; pinned to
+    qdldl the stalled residual is a numerical error, not a claim that the QP is infeasible."""
+    if not KKTBackend.qdldl_available():
+        pytest.skip("qdldl not installed")
+    qp = equality_qp(rng)
+    factor = KKTBackend._factor
+
+    def stalled(self, K_reg, n, m, method):
+        solve_reg = factor(self, K_reg, n, m, method)
+        return (lambda b: np.zeros_like(b)) if method == "qdldl" else solve_reg
+
+    monkeypatch.setattr(KKTBackend, "_factor", stalled)
+    r = KKTBackend().solve(qp, SolverOptions())
+    assert r.status is Status.OPTIMAL, r.message
+    assert r.info["method"] == "splu" and r.info["fallback_from"][0].startswith("qdldl: relative residual")
+    check_kkt(qp, r)
+    pinned = KKTBackend().solve(qp, SolverOptions(native={"method": "qdldl"}))
+    assert pinned.status is Status.NUMERICAL_ERROR and pinned.z is None
+    assert "the refinement stalled with neither a certificate of infeasibility nor one of unboundedness" \
+        in pinned.message
+
+
+def test_kkt_infeasible_and_unbounded_name_their_certificates():
+    r = KKTBackend().solve(inconsistent_equality_qp(), SolverOptions())
+    assert r.status is Status.INFEASIBLE and "Aeq z = beq is inconsistent" in r.message, r.message
+    r = KKTBackend().solve(unbounded_qp(with_inequality=False), SolverOptions())
+    assert r.status is Status.UNBOUNDED and "the objective has no minimum" in r.message, r.message
+
+
 def test_osqp_nonconvex_raises(rng):
     qp = random_qp(rng, n=10, m_eq=2, m_in=2)
     qp.H = sp.csc_matrix(-sp.eye(qp.n))

@@ -85,6 +85,26 @@ def test_inaccurate_and_iteration_limited_points_are_never_certified():
         assert not sol.certificate.certified and np.isnan(sol.objective)
 
 
+@pytest.mark.skipif("kkt" not in INSTALLED, reason="kkt not installed")
+def test_kkt_on_the_rail_s4_qp_is_certified_not_infeasible():
+    """Was: ``solver="kkt"`` on the rail S4 QP at nt 301 returned ``infeasible``: the LDLᵀ factors (no pivoting)
+    of its KKT matrix left a relative residual of 7e-3 in the equality rows after refinement, and a residual in
+    the equality rows was read as inconsistent rows. The feasible QP is solved (pivoting LU after the stalled
+    LDLᵀ), and certified; its objective agrees with the default backend's to the certificate's tolerance (the
+    KKT matrix is ill-conditioned: residuals within the certificate move the objective by more than 1e-9)."""
+    from railmodels.codesign import SECONDARY, PlantProblem, StudyConfig
+    from railmodels.codesign.studies import THESIS_REFERENCE_SECONDARY
+
+    problem, _ = PlantProblem(StudyConfig(), "active", SECONDARY).problem(
+        [THESIS_REFERENCE_SECONDARY[n] for n in SECONDARY])
+    reference = dtqp.solve(problem, nt=301, defects="TR", quadrature="CTR")
+    assert reference.certificate.certified
+    sol = dtqp.solve(problem, nt=301, defects="TR", quadrature="CTR", solver="kkt")
+    assert sol.status is Status.OPTIMAL, sol.message
+    assert sol.certificate.certified, sol.certificate.summary()
+    assert sol.objective == pytest.approx(reference.objective, rel=1e-6)
+
+
 @pytest.mark.parametrize("defects, nt", list(DTQP1_REFERENCE))
 def test_dtqp1_solved_by_default(defects, nt):
     """Was: TR nt 100 numerical_error with objective -4.9e36, HS at every nt numerical_error."""
