@@ -251,9 +251,9 @@ def _status(qp: QPData, x: NDArray, r: NDArray, rel_stat: float, rel_eq: float, 
     z_norm = np.linalg.norm(z, inf)
     if z_norm > 0:
         d = z / z_norm
-        Ad = qp.Aeq @ d if qp.Aeq.shape[0] else np.zeros(0)
-        if (np.linalg.norm(qp.H @ d, inf) <= rtol * max(h_max, 1.0) and np.linalg.norm(Ad, inf) <= rtol
-                * max(a_max, 1.0) and float(qp.f @ d) < 0):
+        Ad = float(np.max(np.abs(qp.Aeq @ d), initial=0.0))
+        if (np.linalg.norm(qp.H @ d, inf) <= rtol * max(h_max, 1.0) and Ad <= rtol * max(a_max, 1.0)
+                and float(qp.f @ d) < 0):
             return Status.UNBOUNDED, (f"z grows along a direction d of zero curvature with Aeq d = 0 and f'd = "
                                       f"{float(qp.f @ d):.2e} < 0: the objective has no minimum")
     return Status.NUMERICAL_ERROR, ("the refinement stalled with neither a certificate of infeasibility nor one of "
