@@ -1,6 +1,8 @@
 """Tests of the QP backends: agreement, multiplier conventions, statuses, registry, structure reuse."""
 from __future__ import annotations
 
+import dataclasses
+
 import json
 import warnings
 
@@ -305,8 +307,10 @@ def test_kkt_stalled_ldl_is_repeated_with_pivoting_lu(rng, monkeypatch):
 def test_kkt_infeasible_and_unbounded_name_their_certificates():
     r = KKTBackend().solve(inconsistent_equality_qp(), SolverOptions())
     assert r.status is Status.INFEASIBLE and "Aeq z = beq is inconsistent" in r.message, r.message
-    r = KKTBackend().solve(unbounded_qp(with_inequality=False), SolverOptions())
-    assert r.status is Status.UNBOUNDED and "the objective has no minimum" in r.message, r.message
+    qp = unbounded_qp(with_inequality=False)
+    for case in (qp, dataclasses.replace(qp, Aeq=sp.csc_matrix((0, qp.n)), beq=np.zeros(0))):
+        r = KKTBackend().solve(case, SolverOptions())
+        assert r.status is Status.UNBOUNDED and "the objective has no minimum" in r.message, r.message
 
 
 def test_osqp_nonconvex_raises(rng):
