@@ -6,6 +6,8 @@ equality-constrained variant (the ``kkt`` backend takes no bounds). For each nt,
 * ``riccati`` backend: cold (first solve on a transcription: builds the stage scatter map) and warm (same
   sparsity pattern again, as in a co-design loop) — stage extraction, Riccati recursion, multipliers and its
   residual check;
+* the floor of the backward recursion: its dense stage products ``F_kᵀ P F_k`` alone, one BLAS product pair
+  per stage (time, Gflop and the rate this machine's BLAS reaches at these sizes);
 * ``kkt`` backend (qdldl LDLᵀ of the quasi-definite KKT matrix, iterative refinement, multipliers), warm;
 * the bare sparse KKT solve of the same QP (one qdldl factorization and solve, nothing else);
 * cvxpy + Clarabel written by hand, end to end (``problems.cvxpy_by_hand``);
@@ -40,7 +42,7 @@ import numpy as np
 
 import dtqp
 from dtqp.backends import SolverOptions, get_backend
-from dtqp.backends.riccati.stages import clear_stage_maps
+from dtqp.backends.riccati.stages import StageMap, clear_stage_maps
 from dtqp.kernels import COMPILE_AFTER, compiled_available
 from dtqp.scaling import scale_qp
 from problems import NU, NX, bare_kkt, cvxpy_by_hand, lq34_problem, rail_s4_problem
@@ -103,6 +105,10 @@ def equality_constrained(args: argparse.Namespace) -> None:
               f"{parts['extract'] * 1e3:.1f}, recursion + multipliers + check {parts['sweep'] * 1e3:.1f}), cold "
               f"{t_cold * 1e3:.1f} ms (its stage map built), cold with the map from the cache {t_cached * 1e3:.1f} "
               f"ms; {r.status.value}, residual {parts['relative_residual']:.1e}", flush=True)
+        t_floor, gflop = stage_product_floor(StageMap(qp.structure, qp).dims, args.repeat)
+        print(f"floor: the dense stage products F_k' P F_k alone (one BLAS matrix product pair per stage, the "
+              f"recursion's shapes): {t_floor * 1e3:.1f} ms for {gflop:.3f} Gflop ({gflop / t_floor:.1f} Gflop/s)",
+              flush=True)
         if "kkt" not in args.skip:
             kkt = get_backend("kkt")
             kkt.solve(qp, opts)
@@ -142,6 +148,23 @@ def equality_constrained(args: argparse.Namespace) -> None:
         a, b = rows[0], rows[-1]
         print(f"growth {a['nt']} -> {b['nt']} (x{b['nt'] / a['nt']:.0f} points): riccati time x{b['riccati'] / a['riccati']:.1f}, "
               f"peak memory x{b['mem'] / a['mem']:.1f}")
+
+
+def stage_product_floor(d, repeat: int) -> tuple[float, float]:
+    """Best time [s] and Gflop of the products ``M_k = F_kᵀ (P F_k)`` alone for the stage dimensions ``d``
+    (``F_k (n_s, n_w)``, ``P (n_s, n_s)``; what every backward recursion step computes, whatever its other work).
+    The Riccati sweep cannot run faster than this with one BLAS product pair per stage."""
+    rng = np.random.default_rng(0)
+    F = rng.standard_normal((d.N, d.ns, d.nw))
+    P = rng.standard_normal((d.ns, d.ns))
+    P = P @ P.T
+
+    def sweep():
+        for k in range(d.N):
+            F[k].T @ (P @ F[k])
+
+    t, _ = best_of(sweep, repeat)
+    return t, 2 * d.N * (d.ns * d.ns * d.nw + d.nw * d.ns * d.nw) / 1e9
 
 
 def one_shot(problem: dtqp.LQProblem, nt: int, row: dict, repeat: int, first_in_process: bool) -> None:
@@ -241,7 +264,6 @@ def ipm_factorizations(tr: dtqp.Transcription, label: str) -> None:
     from dtqp.backends.riccati.backend import single_thread_blas
     from dtqp.backends.riccati.ipm import interior_point
     from dtqp.backends.riccati.recursion import StageFactorization, riccati_sweep
-    from dtqp.backends.riccati.stages import StageMap
     from dtqp.scaling import scale_qp
 
     qp = scale_qp(tr.qp, np.ones(tr.qp.n), np.zeros(tr.qp.n)).qp
