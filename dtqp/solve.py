@@ -32,6 +32,7 @@ from .backends import Backend, available_backends
 from .backends.base import BackendResult, SolverOptions, Status, WarmStart
 from .backends.riccati import generic_backend
 from .certificate import Certificate, Convexity, certify, check_convexity
+from .claims import check_infeasible, check_unbounded
 from .defects import DefectMethod
 from .errors import NonConvexError, ValidationError
 from .multiphase import MultiphaseProblem, MultiphaseTranscription
@@ -144,6 +145,8 @@ def solve(problem: LQProblem | MultiphaseProblem | Transcription | MultiphaseTra
     scaled, result, name, checked = _scaled_solve(tr, scaling, backend, name, opts, warm_start, convexity, timings,
                                                   fall_back=solver is None)
     timings["solve"] = result.solve_time
+    if result.status in (Status.INFEASIBLE, Status.UNBOUNDED):
+        _check_claim(scaled.qp, result, name, convexity, timings)
     if result.z is None or not np.all(np.isfinite(result.z)):
         status = result.status if result.status is not Status.OPTIMAL else Status.NUMERICAL_ERROR
         return _failed(tr, status, result.message or "the backend returned no finite point", name, timings,
@@ -154,6 +157,26 @@ def solve(problem: LQProblem | MultiphaseProblem | Transcription | MultiphaseTra
         print(f"dtqp: {sol.status.value}, objective {sol.objective:.10g}, {name}, "
               f"{timings['total'] * 1e3:.1f} ms, certified: {sol.certificate.certified}")
     return sol
+
+
+def _check_claim(qp: QPData, result: BackendResult, name: str, convexity: Convexity,
+                 timings: dict[str, float]) -> None:
+    """Check the backend's ``infeasible`` / ``unbounded`` claim on the equilibrated ``qp`` (:mod:`dtqp.claims`):
+    a refuted claim becomes ``SOLVER_ERROR``, and the message says what was found."""
+    t0 = time.perf_counter()
+    claim = result.status
+    if claim is Status.INFEASIBLE:
+        verdict, why = check_infeasible(qp)
+    else:
+        verdict, why = check_unbounded(qp, psd=convexity.method == "stage blocks PSD")
+    timings["claim_check"] = time.perf_counter() - t0
+    if verdict is False:
+        result.status = Status.SOLVER_ERROR
+        result.z = None
+        result.message = (f"{name} reported {claim.value}, but {why}: the claim is wrong (try another solver); "
+                          f"{name}: {result.message}")
+    else:
+        result.message += f"; {'confirmed' if verdict else 'not confirmed'}: {why}"
 
 
 def _transcription(problem: LQProblem | MultiphaseProblem | Transcription | MultiphaseTranscription,
