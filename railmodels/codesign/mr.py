@@ -163,15 +163,20 @@ class MRProblem(SimultaneousProblem):
         nx = self.nx
         return X[:, :nx], X[:, nx:].reshape(X.shape[0], 3, N_DAMPERS).transpose(1, 0, 2)
 
-    def _damper(self, X, U, jacobians: bool = False):
+    def _damper(self, X, U):
+        """``(ξ, s', F)``: the vehicle states, the damper states' rates and the damper forces along ``X``."""
+        xi, s = self.split(X)
+        ds, F = rhs_and_force(s, xi @ self.Pm.T, xi @ self.R.T, U, self.params, self.eps)
+        return xi, ds, F
+
+    def _damper_jacobians(self, X, U):
+        """``(ξ, J_s, J_in, ∂F/∂s, ∂F/∂[x, x'])`` along ``X`` (:func:`bouc_wen_jacobian`,
+        :func:`mr_force_gradient`)."""
         xi, s = self.split(X)
         xs, xd = xi @ self.Pm.T, xi @ self.R.T
-        ds, F = rhs_and_force(s, xs, xd, U, self.params, self.eps)
-        if not jacobians:
-            return xi, ds, F
         J_s, J_in = bouc_wen_jacobian(s, xs, xd, U, self.params, self.eps)
         dF_ds, dF_din = mr_force_gradient(s, xs, xd, self.params)
-        return xi, ds, F, J_s, J_in, dF_ds, dF_din
+        return xi, J_s, J_in, dF_ds, dF_din
 
     def slot_forces(self, X: NDArray) -> NDArray:
         """Forces ``F_s = −F`` (n, 4) [N] the slots push the bodies apart with, along states ``X``."""
@@ -188,7 +193,7 @@ class MRProblem(SimultaneousProblem):
 
     def jac(self, t, X, U, P):
         n, nx, N, m = X.shape[0], self.nx, self.n_states, N_DAMPERS
-        xi, _, _, J_s, J_in, dF_ds, dF_din = self._damper(X, U, jacobians=True)
+        xi, J_s, J_in, dF_ds, dF_din = self._damper_jacobians(X, U)
         fx = np.zeros((n, N, N))
         # vehicle rows: A(p) ξ − B F(P ξ, R ξ, s)
         dF_dxi = self._BB[None] * dF_din.transpose(1, 0, 2).reshape(n, 1, 2 * m)   # B diag(∂F/∂[x, x'])
@@ -313,34 +318,34 @@ class MRProblem(SimultaneousProblem):
         X = np.zeros((t.size, self.n_states))
         fk = self._rhs(X[:1], V[:1], P, d[:1])[0]
         for k in range(t.size - 1):
-            X[k + 1] = self._tr_step(X[k], fk, t[k + 1] - t[k], t[k + 1:k + 2], V[k + 1:k + 2], P, d[k + 1:k + 2],
-                                     tol, max_newton)
-            fk = self._rhs(X[k + 1][None], V[k + 1:k + 2], P, d[k + 1:k + 2])[0]
+            X[k + 1], fk = self._tr_step(X[k], fk, t[k + 1] - t[k], t[k + 1:k + 2], V[k + 1:k + 2], P,
+                                         d[k + 1:k + 2], tol, max_newton)
         return X
 
     def _tr_step(self, x0, f0, h, t1, v1, P, d1, tol, max_newton):
-        """Newton with backtracking on ``|G|`` for ``G(x) = x − x0 − h/2 (f0 + f(x)) = 0`` (plain Newton can
-        cycle across the kinks that the small ``eps`` leaves in ``z'``)."""
+        """``(x, f(x))`` for ``G(x) = x − x0 − h/2 (f0 + f(x)) = 0``: Newton with backtracking on ``|G|`` (plain
+        Newton can cycle across the kinks that the small ``eps`` leaves in ``z'``)."""
         base = x0 + h / 2 * f0
         eye = np.eye(self.n_states)
 
         def residual(x):
-            return x - base - h / 2 * self._rhs(x[None], v1, P, d1)[0]
+            f = self._rhs(x[None], v1, P, d1)[0]
+            return x - base - h / 2 * f, f
 
         x = x0 + h * f0
-        G = residual(x)
+        G, f = residual(x)
         for _ in range(max_newton):
             dx = np.linalg.solve(eye - h / 2 * self.jac(t1, x[None], v1, P)[0][0], G)
             step, g0 = 1.0, np.linalg.norm(G)
             while True:
                 x_new = x - step * dx
-                G_new = residual(x_new)
+                G_new, f_new = residual(x_new)
                 if np.linalg.norm(G_new) <= (1 - 1e-4 * step) * g0 or step < 1e-6:
                     break
                 step /= 2
-            x, G = x_new, G_new
+            x, G, f = x_new, G_new, f_new
             if np.all(np.abs(step * dx) <= tol * (1.0 + np.abs(x))):
-                return x
+                return x, f
         raise RailModelsError(f"the TR step at t={t1[0]:.4g} s must converge in {max_newton} Newton iterations; "
                               f"it did not (refine the mesh)")
 

@@ -115,12 +115,22 @@ class SimultaneousProblem:
         force = system.force_rows.astype(float)
         self._W_force, self._W_path = self.W * np.outer(force, force), self.W * np.outer(1 - force, 1 - force)
         self._cache: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+        self._A_last: tuple[tuple[str, bytes], np.ndarray] | None = None
         self.p_bounds = (np.full(len(self.plant), bounds[0]) / self.theta_ref,
                          np.full(len(self.plant), bounds[1]) / self.theta_ref)
 
     # -- model pieces ------------------------------------------------------------------------------
     def _A(self, P):
-        return self.A0 + np.tensordot(P, self.dA, 1)
+        """``A(p) = A_0 + Σ_i p_i ∂A/∂p_i`` (read-only), kept for the last ``p``: ``f``, its Jacobian and the TR
+        steps of the initial guesses ask for it many times at one ``p``."""
+        P = np.asarray(P)
+        key = (P.dtype.str, P.tobytes())
+        last = self._A_last
+        if last is None or last[0] != key:
+            A = self.A0 + np.tensordot(P, self.dA, 1)
+            A.flags.writeable = False
+            last = self._A_last = (key, A)
+        return last[1]
 
     def _C(self, P):
         return self.C0 + np.tensordot(P, self.dC, 1)
