@@ -1,4 +1,4 @@
-r"""Banded factorization of the augmented systems of scipy ``trust-constr`` for transcribed problems.
+r"""Factorizations of the augmented systems of scipy ``trust-constr`` for transcribed problems.
 
 Every iteration of scipy's trust-region interior point factors the augmented system of the barrier
 subproblem's constraint Jacobian ``A`` (``m × n``: defects, linear rows, bound rows with their slacks)::
@@ -11,14 +11,25 @@ ordering (COLAMD), which does not see that a transcription's ``K`` is a band alo
 rows and columns (the static parameters ``p``, which every defect row touches): the factors fill in to a
 large fraction of a dense matrix.
 
-:func:`banded_projections` factors ``K`` instead in a **band ordering**: the rows/columns of ``K`` whose
-degree in the symmetric pattern is far above the typical degree (``> max(2 · 99th percentile, √N)``) are
-moved to the end, the rest ordered by reverse Cuthill–McKee, and SuperLU runs with that ordering kept
-(``permc_spec="NATURAL"``) and a threshold pivoting that prefers the diagonal (``diag_pivot_thresh``
-:data:`PIVOT_THRESHOLD`, symmetric mode). The projections are those of scipy's ``AugmentedSystem`` (same
-iterative refinement against the same orthogonality test), so the optimizer's iterates are the same up to
-rounding; only the factorization is cheaper. ``‖A‖_F`` of that test is computed once per factorization
-(scipy recomputes it at every projection).
+:func:`banded_projections` computes the same three projections in one of two ways:
+
+* **Normal equations, banded** (first choice). The columns of ``A`` with far more entries than the typical
+  column (``> max(10 · median, √m)``: the parameters) are split off, ``A = [A_s, A_p]``, so that
+  ``A Aᵀ = B + A_p A_pᵀ`` with ``B = A_s A_sᵀ`` a band along the mesh in reverse Cuthill–McKee order. ``B`` is
+  factored by LAPACK's banded Cholesky (``dpbtrf``) and the rank-``k`` term by the Sherman–Morrison–Woodbury
+  formula; every solve with ``A Aᵀ`` is refined against ``A Aᵀ`` itself, and the null-space projection is
+  refined like scipy's (``z ← z − Aᵀ (A Aᵀ)⁻¹ A z`` while its orthogonality test fails). Used when ``A`` has at
+  least :data:`NORMAL_MIN_ROWS` rows, ``B`` is numerically positive definite, its band is narrow (band storage at
+  most :data:`BAND_FILL` × ``nnz(B)``) and a refined probe solve meets :data:`NORMAL_RESIDUAL` (``A`` not too
+  ill-conditioned for the squared condition number).
+* **Augmented system, band-ordered LU** (otherwise). The rows/columns of ``K`` whose degree in the symmetric
+  pattern is far above the typical degree (``> max(2 · 99th percentile, √N)``) are moved to the end, the rest
+  ordered by reverse Cuthill–McKee, and SuperLU runs with that ordering kept (``permc_spec="NATURAL"``) and a
+  threshold pivoting that prefers the diagonal (``diag_pivot_thresh`` :data:`PIVOT_THRESHOLD`, symmetric
+  mode), with scipy's own iterative refinement against the same orthogonality test.
+
+Both give scipy's projections up to rounding; ``‖A‖_F`` of the orthogonality test is computed once per
+factorization (scipy recomputes it at every projection).
 
 :func:`band_factorization` is the context manager that makes scipy's ``trust-constr`` use it for its sparse
 ``AugmentedSystem`` projections (it replaces the private function
@@ -34,6 +45,7 @@ from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
+import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
@@ -41,6 +53,14 @@ from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 #: SuperLU's ``diag_pivot_thresh`` for the band-ordered augmented system (1 = partial pivoting).
 PIVOT_THRESHOLD = 0.01
+#: Fewest rows of ``A`` for the normal equations path (below, SuperLU factors the small ``K`` in little time).
+NORMAL_MIN_ROWS = 1000
+#: Largest ratio of the band storage of ``B = A_s A_sᵀ`` to its stored entries for the normal equations path.
+BAND_FILL = 50.0
+#: Largest relative residual ``‖A Aᵀ y − v‖ / ‖v‖`` of the refined probe solve for the normal equations path.
+NORMAL_RESIDUAL = 1e-10
+#: Refinement steps of a solve with ``A Aᵀ`` (each: two products with ``A`` and one banded solve).
+NORMAL_REFINEMENTS = 2
 
 _lock = threading.Lock()
 _users = [0]
@@ -76,16 +96,73 @@ def banded_solver(K: sp.spmatrix) -> Callable[[NDArray], NDArray]:
     return solve
 
 
+def normal_solver(A: sp.spmatrix) -> Callable[[NDArray], NDArray] | None:
+    """``solve(v) = (A Aᵀ)⁻¹ v`` by the banded normal equations of the module docstring, or ``None`` when that
+    path does not apply to ``A`` (a wide band, ``B`` not positive definite, or a probe residual above
+    :data:`NORMAL_RESIDUAL`)."""
+    A = sp.csc_matrix(A)
+    m = A.shape[0]
+    count = np.diff(A.indptr)
+    used = count[count > 0]
+    if m == 0 or used.size == 0:
+        return None
+    dense = count > max(10.0 * np.median(used), np.sqrt(m))
+    B = (A[:, ~dense] @ A[:, ~dense].T).tocsr()
+    pattern = sp.csr_matrix((np.ones(B.nnz), B.indices, B.indptr), shape=B.shape)
+    perm = reverse_cuthill_mckee(pattern, symmetric_mode=True)
+    Bp = sp.coo_matrix(B[perm][:, perm])
+    upper = Bp.col >= Bp.row
+    band = int(np.max(Bp.col[upper] - Bp.row[upper], initial=0))
+    if (band + 1) * m > BAND_FILL * max(B.nnz, 1):
+        return None
+    ab = np.zeros((band + 1, m))
+    ab[band + Bp.row[upper] - Bp.col[upper], Bp.col[upper]] = Bp.data[upper]
+    try:
+        factor = sla.cholesky_banded(ab, lower=False, check_finite=False)
+    except np.linalg.LinAlgError:
+        return None
+
+    def solve_B(v: NDArray) -> NDArray:
+        out = np.empty_like(v)
+        out[perm] = sla.cho_solve_banded((factor, False), v[perm], check_finite=False)
+        return out
+
+    U = A[:, dense].toarray()
+    if U.shape[1]:  # Sherman–Morrison–Woodbury for A Aᵀ = B + U Uᵀ
+        W = np.column_stack([solve_B(U[:, j]) for j in range(U.shape[1])])
+        try:
+            C = sla.cho_factor(np.eye(U.shape[1]) + U.T @ W)
+        except np.linalg.LinAlgError:
+            return None
+
+        def solve_M(v: NDArray) -> NDArray:
+            y = solve_B(v)
+            return y - W @ sla.cho_solve(C, U.T @ y)
+    else:
+        solve_M = solve_B
+    Ar, At = sp.csr_matrix(A), sp.csr_matrix(A.T)
+
+    def solve(v: NDArray) -> NDArray:
+        v = np.asarray(v, dtype=float)
+        y = solve_M(v)
+        for _ in range(NORMAL_REFINEMENTS):
+            y += solve_M(v - Ar @ (At @ y))
+        return y
+
+    probe = Ar @ np.random.default_rng(0).standard_normal(A.shape[1])
+    scale = np.linalg.norm(probe)
+    if not np.all(np.isfinite(y := solve(probe))) or \
+            np.linalg.norm(probe - Ar @ (At @ y)) > NORMAL_RESIDUAL * max(scale, 1e-300):
+        return None
+    return solve
+
+
 def banded_projections(A: sp.spmatrix, m: int, n: int, orth_tol: float, max_refin: int, tol: float
                        ) -> tuple[Callable, Callable, Callable]:
     """``(null_space, least_squares, row_space)`` of ``A`` (``m × n``) as scipy's ``AugmentedSystem``
-    projections compute them, with ``K`` factored by :func:`banded_solver` (the signature of scipy's
-    ``augmented_system_projections``; ``tol`` is unused there too)."""
-    K = sp.bmat([[sp.eye(n), A.T], [A, None]], format="csc")
-    try:
-        solve = banded_solver(K)
-    except RuntimeError:  # singular: scipy's own path (it falls back to a dense SVD with a warning)
-        return _saved[0](A, m, n, orth_tol, max_refin, tol)
+    projections compute them: by :func:`normal_solver` where it applies, else with ``K`` factored by
+    :func:`banded_solver` (the signature of scipy's ``augmented_system_projections``; ``tol`` is unused there
+    too)."""
     norm_A = float(spla.norm(A, ord="fro")) if sp.issparse(A) else float(np.linalg.norm(A))
 
     def orthogonality(z: NDArray) -> float:
@@ -93,6 +170,25 @@ def banded_projections(A: sp.spmatrix, m: int, n: int, orth_tol: float, max_refi
         if norm_z == 0 or norm_A == 0:
             return 0.0
         return float(np.linalg.norm(A @ z) / (norm_A * norm_z))
+
+    normal = normal_solver(A) if sp.issparse(A) and m >= NORMAL_MIN_ROWS else None
+    if normal is not None:
+        At = sp.csr_matrix(A.T)
+
+        def null_space_ne(x: NDArray) -> NDArray:
+            z = x - At @ normal(A @ x)
+            k = 0
+            while orthogonality(z) > orth_tol and k < max_refin:
+                z = z - At @ normal(A @ z)
+                k += 1
+            return z
+
+        return null_space_ne, (lambda x: normal(A @ x)), (lambda x: At @ normal(x))
+    K = sp.bmat([[sp.eye(n), A.T], [A, None]], format="csc")
+    try:
+        solve = banded_solver(K)
+    except RuntimeError:  # singular: scipy's own path (it falls back to a dense SVD with a warning)
+        return _saved[0](A, m, n, orth_tol, max_refin, tol)
 
     def null_space(x: NDArray) -> NDArray:
         v = np.hstack([x, np.zeros(m)])

@@ -64,6 +64,10 @@ KKT_TOL = 1e-6
 #: trust-constr: a start within ``BOUND_PUSH × max(1, |bound|)`` of a bound (in the scaled variables) is moved that
 #: far inside it (at most to the middle of the interval), as its kept-feasible bounds need a strictly interior start
 BOUND_PUSH = 1e-3
+#: trust-constr's first penalty weight on the constraint violation in its merit function (scipy's default is 1).
+#: The weight only grows, to what each step needs for the merit function to decrease; a first weight above that
+#: rejects steps along curved constraints (plant × state products in the defects) and keeps the trust radius small.
+INITIAL_CONSTR_PENALTY = 1e-6
 _TRUST_CONSTR_STATUS = {0: Status.MAX_ITERATIONS, 1: Status.OPTIMAL, 2: Status.OPTIMAL_INACCURATE,
                         3: Status.TIME_LIMIT, 4: Status.INFEASIBLE}
 _IPOPT_STATUS = {0: Status.OPTIMAL, 1: Status.OPTIMAL_INACCURATE, 2: Status.INFEASIBLE,
@@ -369,7 +373,8 @@ def _run_trust_constr(sc: _Scaled, zt0: NDArray, opts: SolverOptions, hessian: s
     if keep_feasible:
         zt0 = _interior(zt0, sc.lb, sc.ub)
     native = {"gtol": opts.tol, "xtol": opts.tol * 1e-2, "barrier_tol": opts.tol, "maxiter": opts.max_iter,
-              "verbose": {0: 0, 1: 0, 2: 2, 3: 3}[verbose], "sparse_jacobian": True}
+              "verbose": {0: 0, 1: 0, 2: 2, 3: 3}[verbose], "sparse_jacobian": True,
+              "initial_constr_penalty": INITIAL_CONSTR_PENALTY}
     native.update(opts.native)
     start = time.perf_counter()
 
