@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.optimize import linprog
+from scipy.optimize import OptimizeResult, linprog
 
 from .qp import QPData
 
@@ -66,7 +66,8 @@ def check_unbounded(qp: QPData, psd: bool) -> tuple[bool | None, str]:
                    f"<= 1): the objective is bounded below on the feasible set")
 
 
-def _phase_one(qp: QPData):
+def _phase_one(qp: QPData) -> OptimizeResult:
+    """HiGHS on ``min 0`` over the constraints of ``qp``."""
     m_eq, m_in = qp.Aeq.shape[0], qp.Aineq.shape[0]
     return linprog(np.zeros(qp.n), A_ub=qp.Aineq if m_in else None, b_ub=qp.bineq if m_in else None,
                    A_eq=qp.Aeq if m_eq else None, b_eq=qp.beq if m_eq else None,
