@@ -3,8 +3,9 @@ r"""Checks of a backend's claim that a convex QP is infeasible or unbounded, by 
 A backend that reports ``infeasible`` or ``unbounded`` gives no point to certify, so :func:`dtqp.solve` checks
 the claim itself on the equilibrated QP ``min ½zᵀHz + fᵀz  s.t.  A_eq z = b_eq, A_in z ≤ b_in, lb ≤ z ≤ ub``:
 
-* **infeasible**: the phase-1 LP ``min 0`` over the constraints. HiGHS finding a point whose largest violation
-  is within the feasibility tolerance refutes the claim; HiGHS proving the LP infeasible confirms it.
+* **infeasible**: the phase-1 LP ``min 0`` over the constraints. HiGHS finding a point whose primal residual
+  (:func:`~dtqp.residuals.kkt_residuals`, relative to ``1 + max|b|``) is within ten times the feasibility
+  tolerance refutes the claim; HiGHS proving the LP infeasible confirms it.
 * **unbounded** (``H ⪰ 0``): the objective has no minimum on a nonempty feasible set iff there is a recession
   direction ``d`` of zero curvature with descent — ``H d = 0``, ``A_eq d = 0``, ``A_in d ≤ 0``, ``d_i ≥ 0`` where
   ``ub_i`` is finite, ``d_i ≤ 0`` where ``lb_i`` is finite, and ``fᵀ d < 0``. The LP ``min fᵀd`` over those
@@ -20,6 +21,7 @@ import scipy.sparse as sp
 from scipy.optimize import OptimizeResult, linprog
 
 from .qp import QPData
+from .residuals import kkt_residuals
 
 #: Feasibility tolerance of the checks on the equilibrated QP (HiGHS's primal feasibility tolerance).
 FEASIBILITY_TOL = 1e-7
@@ -33,9 +35,10 @@ def check_infeasible(qp: QPData) -> tuple[bool | None, str]:
     if res.status == 2:
         return True, "HiGHS proves the constraints infeasible (phase-1 LP)"
     if res.status == 0:
-        violation = _violation(qp, res.x)
+        m_eq, m_in = qp.Aeq.shape[0], qp.Aineq.shape[0]
+        violation = kkt_residuals(qp, res.x, np.zeros(m_eq), np.zeros(m_in), np.zeros(qp.n))[0]
         if violation <= 10 * FEASIBILITY_TOL:
-            return False, (f"HiGHS found a point satisfying every constraint (largest violation {violation:.1e} on "
+            return False, (f"HiGHS found a point satisfying every constraint (relative violation {violation:.1e} on "
                            f"the equilibrated QP)")
     return None, f"the phase-1 LP did not decide ({res.message})"
 
@@ -73,9 +76,3 @@ def _phase_one(qp: QPData) -> OptimizeResult:
                    A_eq=qp.Aeq if m_eq else None, b_eq=qp.beq if m_eq else None,
                    bounds=np.column_stack([qp.lb, qp.ub]), **HIGHS)
 
-
-def _violation(qp: QPData, z: np.ndarray) -> float:
-    """Largest absolute constraint violation of ``z``."""
-    parts = [np.abs(qp.Aeq @ z - qp.beq), np.maximum(qp.Aineq @ z - qp.bineq, 0.0),
-             np.maximum(qp.lb - z, 0.0), np.maximum(z - qp.ub, 0.0)]
-    return float(max(np.max(p, initial=0.0) for p in parts))

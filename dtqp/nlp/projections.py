@@ -173,17 +173,15 @@ def banded_projections(A: sp.spmatrix, m: int, n: int, orth_tol: float, max_refi
 
     normal = normal_solver(A) if sp.issparse(A) and m >= NORMAL_MIN_ROWS else None
     if normal is not None:
-        At = sp.csr_matrix(A.T)
-
         def null_space_ne(x: NDArray) -> NDArray:
-            z = x - At @ normal(A @ x)
+            z = x - A.T @ normal(A @ x)
             k = 0
             while orthogonality(z) > orth_tol and k < max_refin:
-                z = z - At @ normal(A @ z)
+                z = z - A.T @ normal(A @ z)
                 k += 1
             return z
 
-        return null_space_ne, (lambda x: normal(A @ x)), (lambda x: At @ normal(x))
+        return null_space_ne, (lambda x: normal(A @ x)), (lambda x: A.T @ normal(x))
     K = sp.bmat([[sp.eye(n), A.T], [A, None]], format="csc")
     try:
         solve = banded_solver(K)
