@@ -5,6 +5,7 @@ trust-constr against a hand-written CasADi anchor, in one run.
     python benchmarks/bench_nlp.py --nt 101 --cases S2 --no-trust-constr
     python benchmarks/bench_nlp.py --nt 41 --horizon 0.4      # the study's --quick mesh, with trust-constr
     python benchmarks/bench_nlp.py --nt 101 --initial periodic --start nested   # the study's default case
+    python benchmarks/bench_nlp.py --nt 101 --initial periodic --start nested --perturb 4   # path sensitivity
 
 Each mode (its arguments) writes its own section of ``benchmarks/README.md``.
 
@@ -22,10 +23,16 @@ constant-voltage TR trajectory). The car starts from rest, ``x(0) = 0``, or (``-
 default) is in its periodic steady state ``x(0) = x(T)`` over one track period. Printed per case and mesh: wall
 time (build + solve; the anchor's build includes its AD graph), iterations, objective, status, and the ratios
 dtqp IPOPT / anchor and trust-constr / dtqp IPOPT; objectives are compared at 1e-6 relative.
+
+``--perturb K`` measures how much one timing says: dtqp.nlp with IPOPT from the case's start and from ``K`` starts
+whose states are multiplied by ``1 + 1e-13 ξ`` (``ξ`` standard normal, seeds ``1..K``), a change at the level of a
+different BLAS's rounding. A robust path gives the same iterations every time; the spread (min, median, max)
+is the range a user on another machine may see.
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 
@@ -50,6 +57,8 @@ from report import Report, add_report_argument
 
 THETA_REF = [THESIS_REFERENCE_SECONDARY[n] for n in SECONDARY]
 N_DAMPERS = 4
+#: relative size of the start perturbations of ``--perturb``
+PERTURBATION = 1e-13
 
 
 def s2_case(cfg: StudyConfig, theta: list[float]) -> tuple[SimultaneousProblem, tuple, dtqp.Scaling, dict,
@@ -76,8 +85,14 @@ def s3_case(cfg: StudyConfig, theta: list[float]) -> tuple[MRProblem, tuple, dtq
         dict(MR_IPOPT_OPTIONS), None
 
 
-def run_dtqp(name: str, cfg: StudyConfig, theta: list[float], method: str) -> dict:
+def run_dtqp(name: str, cfg: StudyConfig, theta: list[float], method: str, seed: int | None = None) -> dict:
+    """One dtqp.nlp solve; ``seed``: the start's states multiplied by ``1 + PERTURBATION ξ`` (``ξ`` standard normal
+    from that seed)."""
     case, guess, _, _, qp = (s2_case if name == "S2" else s3_case)(cfg, theta)
+    if seed is not None:
+        factor = 1 + PERTURBATION * np.random.default_rng(seed).standard_normal(guess[0].shape)
+        guess = (guess[0] * factor, *guess[1:])
+        qp = None if qp is None else dataclasses.replace(qp, X=qp.X * factor)
     start = time.perf_counter()
     if name == "S2":
         sol = case.solve(qp, c_ref=float(guess[1][0, 0]), method=method)
@@ -168,12 +183,17 @@ def main() -> None:
                         help="the start plant: the reference car's, or the nested co-design optimum's (S1 nested)")
     parser.add_argument("--cases", nargs="+", default=["S2", "S3"], choices=["S2", "S3"])
     parser.add_argument("--no-trust-constr", action="store_true", help="skip the trust-constr runs")
+    parser.add_argument("--perturb", type=int, default=0, metavar="K",
+                        help="instead of the comparison: dtqp.nlp IPOPT from the start and K starts perturbed by "
+                             f"{PERTURBATION:g} relative")
     add_report_argument(parser)
     args = parser.parse_args()
     # one section per mode: the default run and, e.g., the quick mesh with trust-constr
     mode = " ".join(a for a in sys.argv[1:] if a != "--no-report")
-    with Report(f"bench_nlp {mode}".strip(), args, "The NLP cases S2 and S3: dtqp.nlp (IPOPT, trust-constr) against a hand-written "
-                "CasADi anchor on the same transcription."):
+    title = (f"How far one timing of the NLP cases holds: dtqp.nlp IPOPT from the case's start and from starts "
+             f"{PERTURBATION:g} apart (relative)." if args.perturb else "The NLP cases S2 and S3: dtqp.nlp (IPOPT, "
+             "trust-constr) against a hand-written CasADi anchor on the same transcription.")
+    with Report(f"bench_nlp {mode}".strip(), args, title):
         run(args)
 
 
@@ -189,6 +209,9 @@ def run(args: argparse.Namespace) -> None:
             theta = [nested.plant[n] for n in SECONDARY]
             print(f"start plant (S1 nested, nt {nt}): " + ", ".join(f"{n} {v:.4g}" for n, v in nested.plant.items()))
         for name in args.cases:
+            if args.perturb:
+                sensitivity(name, cfg, theta, args.perturb)
+                continue
             rows = [run_casadi(name, cfg, theta), run_dtqp(name, cfg, theta, "ipopt")]
             if not args.no_trust_constr:
                 rows.append(run_dtqp(name, cfg, theta, "trust-constr"))
@@ -203,6 +226,23 @@ def run(args: argparse.Namespace) -> None:
                 verdict = "same optimum" if rel <= 1e-6 else "DIFFERENT"
                 print(f"     {r['solver']} vs anchor: objective {rel:.1e} relative ({verdict}), plant "
                       f"{np.max(np.abs(r['P'] - anchor['P']) / np.abs(anchor['P'])):.1e} relative")
+
+
+def sensitivity(name: str, cfg: StudyConfig, theta: list[float], k: int) -> None:
+    """dtqp.nlp IPOPT on one case from its start and from ``k`` perturbed starts: a row each and the spread."""
+    rows = []
+    for seed in [None, *range(1, k + 1)]:
+        r = run_dtqp(name, cfg, theta, "ipopt", seed)
+        rows.append(r)
+        print(f"{name:4s} {cfg.nt:4d} {'dtqp.nlp ipopt, ' + ('start' if seed is None else f'seed {seed}'):26s} "
+              f"{r['time']:9.2f} {r['iterations']!s:>5s} {r['objective']:16.10e} {r['status']}", flush=True)
+    its, times = np.array([r["iterations"] for r in rows]), np.array([r["time"] for r in rows])
+    obj = np.array([r["objective"] for r in rows])
+    optimal = sum(r["status"] == "optimal" for r in rows)
+    print(f"     {name} over {len(rows)} starts ({PERTURBATION:g} apart): iterations {its.min()} / {np.median(its):.0f} / "
+          f"{its.max()} (min / median / max), time {times.min():.2f} / {np.median(times):.2f} / {times.max():.2f} s, "
+          f"{optimal} of {len(rows)} optimal, objectives within {np.ptp(obj) / np.min(np.abs(obj)):.1e} relative",
+          flush=True)
 
 
 if __name__ == "__main__":
