@@ -87,7 +87,9 @@ from .simultaneous import SimultaneousProblem, default_nlp_method, with_sparsity
 
 __all__ = [
     "EPS",
+    "IPOPT_OPTIONS",
     "MRProblem",
+    "RETRY_IPOPT_OPTIONS",
     "mr_slot_forces",
     "run_mr",
     "smoothing_error_bound",
@@ -103,6 +105,10 @@ N_DAMPERS = 4
 #: IPOPT options of the MR NLP. Its start is feasible and a good design: a small first barrier parameter keeps
 #: IPOPT near it (and trust-constr, which :meth:`MRProblem.solve` starts with the same one).
 IPOPT_OPTIONS = {"mu_init": 1e-3}
+#: IPOPT options added to :data:`IPOPT_OPTIONS` for the second attempt of a study's MR start whose first attempt
+#: did not end optimal (:func:`~railmodels.codesign.studies.plant_study`): the adaptive barrier update instead of
+#: the monotone one, whose early drop of the barrier parameter can leave IPOPT creeping along the voltage bounds
+RETRY_IPOPT_OPTIONS = {"mu_strategy": "adaptive"}
 
 
 def smoothing_error_bound(params: MRDamperParameters, eps: float, r_max: float, z_max: float | None = None) -> float:
@@ -438,10 +444,16 @@ class MRProblem(SimultaneousProblem):
         return X, V, np.ones(len(self.plant)), v
 
     def solve(self, guess: tuple[NDArray, NDArray, NDArray] | dtqp.Solution | None = None, verbose: int = 0,
-              max_iter: int = 500, method: str | None = None, tol: float = 1e-8, progress: Any = None
-              ) -> dtqp.Solution:
+              max_iter: int = 500, method: str | None = None, tol: float = 1e-8, progress: Any = None,
+              ipopt_options: dict[str, Any] | None = None) -> dtqp.Solution:
         """Solve the MR NLP from ``guess`` (default :meth:`initial_guess`, which starts at the reference plant);
-        IPOPT and trust-constr both start with the barrier parameter ``IPOPT_OPTIONS["mu_init"]``."""
+        IPOPT and trust-constr both start with the barrier parameter ``IPOPT_OPTIONS["mu_init"]``.
+        ``ipopt_options``: IPOPT options on top of :data:`IPOPT_OPTIONS` (e.g. :data:`RETRY_IPOPT_OPTIONS`; with
+        ``method="ipopt"`` only)."""
+        method = method or self.cfg.nlp_solver or default_nlp_method()
+        if ipopt_options and method != "ipopt":
+            raise RailModelsError(f"ipopt_options apply to method='ipopt' only; got method={method!r} with "
+                                  f"ipopt_options={ipopt_options!r}")
         if guess is None:
             X, V, P, _ = self.initial_guess()
             guess = (X, V, P)
@@ -449,10 +461,9 @@ class MRProblem(SimultaneousProblem):
         x_scale = np.maximum(np.max(np.abs(X0), axis=0), 1e-6)
         x_scale[self.nx + 2 * N_DAMPERS:] = self.v_max
         scaling = dtqp.Scaling(x=x_scale, u=np.full(N_DAMPERS, self.v_max), p=1.0)
-        method = method or self.cfg.nlp_solver or default_nlp_method()
         mu0 = IPOPT_OPTIONS["mu_init"]
-        native = dict(IPOPT_OPTIONS) if method == "ipopt" else {"initial_barrier_parameter": mu0,
-                                                                "initial_barrier_tolerance": mu0}
+        native = {**IPOPT_OPTIONS, **(ipopt_options or {})} if method == "ipopt" else {
+            "initial_barrier_parameter": mu0, "initial_barrier_tolerance": mu0}
         sigma = 1.0
         if method == "trust-constr":  # its gtol is absolute: scale the objective to O(1) at the start
             P0 = guess.P if isinstance(guess, dtqp.Solution) else guess[2]

@@ -52,7 +52,7 @@ from .cases import PRIMARY, SECONDARY, CaseResult, PlantProblem, StudyConfig, so
 from .bounds import slot_strokes
 from .evaluation import slot_element_forces
 from .metrics import case_metrics
-from .mr import run_mr
+from .mr import RETRY_IPOPT_OPTIONS, run_mr
 from .simultaneous import DAMPER_RANGE, SimultaneousProblem, default_nlp_method, run_simultaneous
 
 #: log-spaced values per plant variable of the grid stage of :func:`nested_study`
@@ -220,8 +220,10 @@ def plant_study(cfg: StudyConfig, plant: Sequence[str], theta_ref: Sequence[floa
     S1_nested, S1_simultaneous, S2, S3``); roles without a label are not run. The NLP roles (run when ``nlp``)
     are :class:`~railmodels.codesign.simultaneous.SimultaneousProblem` (``simultaneous``: active forces,
     ``damper``: linear semi-active dampers) and :class:`~railmodels.codesign.mr.MRProblem` (``mr``), each
-    started from the reference plant and from the nested optimum (:func:`nested_study`), the better kept;
-    then :func:`_reconcile` makes the nested result no worse than any of them. ``metrics``: the measures of
+    started from the reference plant and from the nested optimum (:func:`nested_study`), the better kept (an MR
+    start that IPOPT does not end optimal is solved once more, :func:`_retry_mr`; one that ends at an acceptable
+    point is polished, :func:`_polish`); then :func:`_reconcile` makes the nested result no worse than any of
+    them. ``metrics``: the measures of
     :func:`~railmodels.codesign.metrics.case_metrics` for every solved case, in ``extra["metrics"]``.
     ``verbose``: 0 silent, 1 one line per case and the optimizers' progress on stderr. ``executor``: runs the
     NLP solves (every case from every start) as tasks, e.g. on a ``ProcessPoolExecutor``; the results are the
@@ -324,6 +326,9 @@ class _NLPRun:
         passive, active = PlantProblem(self.passive_cfg, "passive", plant), PlantProblem(cfg, "active", plant)
         result = _solve_nlp_case(job.name, job.role, cfg, plant, job.theta, passive, active, self.nested,
                                  self.verbose)
+        if job.role == "mr" and result.status not in ("optimal", "optimal_inaccurate") and \
+                result.extra.get("solver") == "ipopt":
+            result = _retry_mr(job.name, cfg, plant, job.theta, result, self.verbose)
         if result.status == "optimal_inaccurate":
             result = _polish(job.name, job.role, cfg, plant, result, self.verbose)
         result.extra["start"] = job.start
@@ -345,6 +350,23 @@ def _with_bounds(cases: dict[str, CaseResult], cfg: StudyConfig) -> dict[str, Ca
 def _summary(case: CaseResult) -> dict[str, Any]:
     return {"start": case.extra.get("start"), "objective": case.objective, "plant": case.plant,
             "status": case.status, "solve_time": case.solve_time, "iterations": case.extra.get("iterations")}
+
+
+def _retry_mr(name: str, cfg: StudyConfig, plant: Sequence[str], theta: NDArray, first: CaseResult,
+              verbose: int) -> CaseResult:
+    """Solve an MR start again from its own initial guess with IPOPT's adaptive barrier update
+    (:data:`~railmodels.codesign.mr.RETRY_IPOPT_OPTIONS`) after a first attempt that did not end optimal (e.g.
+    at its iteration limit: the MR NLP has many local optima within ~1e-5 of each other, and rounding-level changes
+    of the start move IPOPT's iteration count between about 90 and 500, ``benchmarks/bench_nlp.py --perturb``).
+    The better of the two is kept, with the time of both and the first attempt in ``extra["first_attempt"]``."""
+    _progress(verbose, f"{name}: IPOPT ended {first.status} after {first.extra.get('iterations')} iterations; "
+                       f"solving again with {RETRY_IPOPT_OPTIONS}")
+    again = run_mr(name, cfg, plant, theta, verbose=int(verbose >= 2), ipopt_options=RETRY_IPOPT_OPTIONS)
+    again.solve_time += first.solve_time
+    best = _better(first, again)
+    if best is again:
+        again.extra["first_attempt"] = {k: v for k, v in _summary(first).items() if k != "start"}
+    return best
 
 
 def _polish(name: str, role: str, cfg: StudyConfig, plant: Sequence[str], result: CaseResult,

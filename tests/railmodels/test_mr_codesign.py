@@ -19,6 +19,7 @@ from railmodels.codesign import (
 )
 from railmodels.codesign.mr import EPS, smoothing_error_bound
 from railmodels.devices import rail_damper
+from railmodels.errors import RailModelsError
 from railmodels.vehicle import THESIS_REFERENCE_SECONDARY
 
 THETA_REF = [THESIS_REFERENCE_SECONDARY[n] for n in SECONDARY]
@@ -125,6 +126,54 @@ def test_an_inaccurate_mr_result_is_polished_from_its_point(small_study):
     assert polished.extra["guess_objective"] == pytest.approx(s3.objective, rel=1e-9)  # which is the first optimum
     assert polished.objective <= s3.objective * (1 + 1e-9)
     assert polished.solve_time > s3.solve_time
+
+
+def test_an_mr_start_that_ipopt_does_not_end_optimal_is_solved_again_adaptively(monkeypatch):
+    """A first attempt stopped at its iteration limit is solved again from the start's own guess with IPOPT's
+    adaptive barrier update; the optimal second attempt is kept, with the time of both and the first recorded."""
+    pytest.importorskip("cyipopt")
+    import railmodels.codesign.studies as studies
+    from railmodels.codesign.mr import RETRY_IPOPT_OPTIONS, run_mr
+    first = run_mr("S3", SMALL, SECONDARY, THETA_REF, max_iter=2)
+    assert first.status == "max_iterations" and first.extra["solver"] == "ipopt"
+    options = []
+    monkeypatch.setattr(studies, "run_mr", lambda *a, **k: options.append(k.get("ipopt_options")) or run_mr(*a, **k))
+    again = studies._retry_mr("S3", SMALL, SECONDARY, np.array(THETA_REF), first, verbose=0)
+    assert options == [RETRY_IPOPT_OPTIONS]
+    assert again is not first and again.status == "optimal" and again.objective < first.objective
+    assert again.extra["first_attempt"] == {"objective": first.objective, "plant": first.plant,
+                                            "status": "max_iterations", "solve_time": first.solve_time,
+                                            "iterations": 2}
+    assert again.solve_time > first.solve_time
+    assert again.extra["guess_voltage"] is not None  # from the start's own constant-voltage guess
+
+
+def test_mr_ipopt_options_need_ipopt():
+    with pytest.raises(RailModelsError, match="ipopt_options apply to method='ipopt' only"):
+        MRProblem(SMALL, SECONDARY, THETA_REF).solve(method="trust-constr", ipopt_options={"mu_strategy": "adaptive"})
+
+
+def test_the_study_retries_only_ipopt_mr_starts_that_did_not_end_optimal(monkeypatch):
+    """:class:`_NLPRun` hands an MR start to :func:`_retry_mr` when IPOPT ended it neither optimal nor acceptable,
+    and no other start (other roles, optimal results, trust-constr)."""
+    import railmodels.codesign.studies as studies
+    from railmodels.codesign.cases import CaseResult
+    calls = []
+    outcome = {}
+    monkeypatch.setattr(studies, "_solve_nlp_case", lambda name, role, *a: CaseResult(
+        name, 1.0, {}, outcome["status"], 1.0, None, None, {"solver": outcome["solver"]}))
+    monkeypatch.setattr(studies, "_retry_mr", lambda name, cfg, plant, theta, first, verbose: calls.append(name)
+                        or CaseResult(name, 0.5, {}, "optimal", 2.0, None, None, {}))
+    run = studies._NLPRun(SMALL, SMALL, tuple(SECONDARY), None, 0)
+    for role, status, solver, retried in [("mr", "max_iterations", "ipopt", True), ("mr", "optimal", "ipopt", False),
+                                          ("mr", "max_iterations", "trust-constr", False),
+                                          ("damper", "max_iterations", "ipopt", False)]:
+        calls.clear()
+        outcome.update(status=status, solver=solver)
+        result = run(studies._NLPJob(role, "S3", "reference", np.array(THETA_REF)))
+        assert (calls == ["S3"]) is retried, (role, status, solver)
+        assert result.extra["start"] == "reference"
+        assert (result.objective == 0.5) is retried
 
 
 def test_mr_objective_is_above_s1_nested(small_study):
