@@ -45,10 +45,12 @@ for the plant); the integrand gradient follows by the chain rule through ``F_s``
 vehicle part (``A(p)``, ``C_y(p)``, ``d``, ``e``, scaling of ``p``) of
 :class:`~railmodels.codesign.simultaneous.SimultaneousProblem`.
 
-Initial guess (a feasible point, better than an S5 trajectory with simulated damper states): the TR
-recursion of the coupled vehicle + damper system itself, solved step by step by Newton's method on the
-NLP mesh, at the constant voltage among ``{0, V_max/4, V_max/2, V_max}`` with the lowest index. It
-satisfies every defect, so the optimizer starts feasible from the best "passive-on" MR design.
+Initial guess (better than an S5 trajectory with simulated damper states): the TR recursion of the coupled
+vehicle + damper system itself, solved step by step by Newton's method on the NLP mesh, at the constant voltage
+among ``{0, V_max/4, V_max/2, V_max}`` with the lowest index: the best "passive-on" MR design. It satisfies every
+defect. From rest it is feasible; for the periodic steady state (the last of ``SETTLE_HORIZONS + 1`` horizons
+from rest) ``x(0) = x(T)`` holds only as far as the transient has decayed, and the slowest modes of a stiff plant
+leave a gap the optimizer closes.
 
 Forward check (:meth:`MRProblem.forward_check`): the vehicle + damper ODE driven by the optimal voltage
 interpolated linearly between the nodes (the control the TR defects imply), integrated by scipy Radau with
@@ -102,8 +104,8 @@ GUESS_FRACTIONS = (0.0, 0.25, 0.5, 1.0)
 #: horizons simulated before the one taken as the start of a periodic steady state
 SETTLE_HORIZONS = 8
 N_DAMPERS = 4
-#: IPOPT options of the MR NLP. Its start is feasible and a good design: a small first barrier parameter keeps
-#: IPOPT near it (and trust-constr, which :meth:`MRProblem.solve` starts with the same one).
+#: IPOPT options of the MR NLP. Its start satisfies the defects and is a good design: a small first barrier
+#: parameter keeps IPOPT near it (and trust-constr, which :meth:`MRProblem.solve` starts with the same one).
 IPOPT_OPTIONS = {"mu_init": 1e-3}
 #: IPOPT options added to :data:`IPOPT_OPTIONS` for the second attempt of a study's MR start whose first attempt
 #: did not end optimal (:func:`~railmodels.codesign.studies.plant_study`): the adaptive barrier update instead of
@@ -428,7 +430,7 @@ class MRProblem(SimultaneousProblem):
     def initial_guess(self, t: NDArray | None = None) -> tuple[NDArray, NDArray, NDArray, float]:
         """``(X, V, P, v)``: the TR trajectory at the best constant voltage ``v`` of ``GUESS_FRACTIONS × V_max`` on
         the reference plant — from rest (a feasible point), or for a periodic steady state the last horizon of
-        a run from rest over ``SETTLE_HORIZONS + 1`` horizons (nearly periodic: the transient has decayed)."""
+        a run from rest over ``SETTLE_HORIZONS + 1`` horizons (periodic as far as the transient has decayed)."""
         t = self.mesh() if t is None else t
         settle = SETTLE_HORIZONS if self.cfg.initial == "periodic" else 0
         h = t[1] - t[0]
