@@ -109,7 +109,7 @@ N_DAMPERS = 4
 IPOPT_OPTIONS = {"mu_init": 1e-3}
 #: IPOPT options added to :data:`IPOPT_OPTIONS` for the second attempt of a study's MR start whose first attempt
 #: did not end optimal (:func:`~railmodels.codesign.studies.plant_study`): the adaptive barrier update instead of
-#: the monotone one, whose early drop of the barrier parameter can leave IPOPT creeping along the voltage bounds
+#: the monotone one, after whose early drop of the barrier parameter IPOPT can take hundreds of short steps
 RETRY_IPOPT_OPTIONS = {"mu_strategy": "adaptive"}
 
 

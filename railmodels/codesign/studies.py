@@ -356,16 +356,17 @@ def _retry_mr(name: str, cfg: StudyConfig, plant: Sequence[str], theta: NDArray,
               verbose: int) -> CaseResult:
     """Solve an MR start again from its own initial guess with IPOPT's adaptive barrier update
     (:data:`~railmodels.codesign.mr.RETRY_IPOPT_OPTIONS`) after a first attempt that did not end optimal (e.g.
-    at its iteration limit: the MR NLP has many local optima within ~1e-5 of each other, and rounding-level changes
-    of the start move IPOPT's iteration count between about 90 and 500, ``benchmarks/bench_nlp.py --perturb``).
-    The better of the two is kept, with the time of both and the first attempt in ``extra["first_attempt"]``."""
+    at its iteration limit: the MR NLP has many nearby local optima, and IPOPT's path from a start is sensitive to
+    rounding; ``benchmarks/bench_nlp.py --perturb`` measures it). The better of the two is kept, with the time of
+    both and a summary of each in ``extra["ipopt_attempts"]``."""
     _progress(verbose, f"{name}: IPOPT ended {first.status} after {first.extra.get('iterations')} iterations; "
                        f"solving again with {RETRY_IPOPT_OPTIONS}")
     again = run_mr(name, cfg, plant, theta, verbose=int(verbose >= 2), ipopt_options=RETRY_IPOPT_OPTIONS)
-    again.solve_time += first.solve_time
+    attempts = [{"ipopt_options": options, **{k: v for k, v in _summary(case).items() if k != "start"}}
+                for options, case in (({}, first), (RETRY_IPOPT_OPTIONS, again))]
     best = _better(first, again)
-    if best is again:
-        again.extra["first_attempt"] = {k: v for k, v in _summary(first).items() if k != "start"}
+    best.solve_time = first.solve_time + again.solve_time
+    best.extra["ipopt_attempts"] = attempts
     return best
 
 

@@ -136,15 +136,17 @@ def test_an_mr_start_that_ipopt_does_not_end_optimal_is_solved_again_adaptively(
     from railmodels.codesign.mr import RETRY_IPOPT_OPTIONS, run_mr
     first = run_mr("S3", SMALL, SECONDARY, THETA_REF, max_iter=2)
     assert first.status == "max_iterations" and first.extra["solver"] == "ipopt"
+    first_time, first_objective = first.solve_time, first.objective
     options = []
     monkeypatch.setattr(studies, "run_mr", lambda *a, **k: options.append(k.get("ipopt_options")) or run_mr(*a, **k))
     again = studies._retry_mr("S3", SMALL, SECONDARY, np.array(THETA_REF), first, verbose=0)
     assert options == [RETRY_IPOPT_OPTIONS]
-    assert again is not first and again.status == "optimal" and again.objective < first.objective
-    assert again.extra["first_attempt"] == {"objective": first.objective, "plant": first.plant,
-                                            "status": "max_iterations", "solve_time": first.solve_time,
-                                            "iterations": 2}
-    assert again.solve_time > first.solve_time
+    assert again is not first and again.status == "optimal" and again.objective < first_objective
+    tried, retried = again.extra["ipopt_attempts"]
+    assert tried == {"ipopt_options": {}, "objective": first_objective, "plant": first.plant,
+                     "status": "max_iterations", "solve_time": first_time, "iterations": 2}
+    assert retried["ipopt_options"] == RETRY_IPOPT_OPTIONS and retried["status"] == "optimal"
+    assert again.solve_time == pytest.approx(first_time + retried["solve_time"], rel=1e-12)
     assert again.extra["guess_voltage"] is not None  # from the start's own constant-voltage guess
 
 
