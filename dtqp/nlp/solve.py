@@ -20,9 +20,12 @@ the bounds at every iterate) and the start is moved inside them by :data:`BOUND_
 quasi-Newton model sends trial steps across the bounds often enough (each rejected, as the objective is not evaluated
 there) to collapse the trust region, so it keeps scipy's slacks. scipy stops on the Lagrangian gradient and the
 constraint violation alone, whatever the barrier parameter, so a run can end with a complementarity gap of the
-order of (number of active bounds) × barrier; when that gap exceeds ``KKT_TOL`` and the barrier parameter is above
-``barrier_tol`` (default ``tol``), a second phase restarts from that point with the barrier parameter
-``barrier_tol`` (from a start that good a small barrier parameter converges in a few iterations, where the first
+order of ``n_comp`` × barrier for ``n_comp`` bounds and inequality rows (each complementarity product of a barrier
+subproblem's solution equals the barrier parameter; the gap sums them). When that gap exceeds ``KKT_TOL`` and the
+barrier parameter is above ``0.1 KKT_TOL / n_comp``, a second phase restarts from that point with the barrier
+sequence continued — from the smaller of ``barrier_tol`` (default ``tol``) and one decrease below the last barrier
+parameter, not below ``0.1 KKT_TOL / n_comp`` — and stops only once scipy's test and the certificate (gap included)
+hold together (from a start that good a small barrier parameter converges in a few iterations, where the first
 phase would have spent them moving the bounded variables to the barrier's centre and back).
 """
 from __future__ import annotations
@@ -43,7 +46,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..backends.base import SolverOptions, Status
 from ..certificate import Certificate, Convexity, kkt_residuals
-from ..residuals import user_residual
+from ..residuals import component_ids, user_residual
 from ..errors import SolverNotInstalledError, ValidationError
 from ..qp import QPData
 from ..quadrature import Quadrature
@@ -255,7 +258,7 @@ def solve_nlp(problem: NLProblem, nt: int | None = 100, defects: str = "TR",
     t0 = time.perf_counter()
     certificate = _certificate(sc, zt, out.y_def, out.y_eq, out.y_in, out.mu)
     timings["certify"] = time.perf_counter() - t0
-    if method == "trust-constr" and _needs_final_phase(out, certificate, opts):
+    if method == "trust-constr" and _needs_final_phase(out, certificate, opts, sc):
         out, certificate = _final_phase(sc, out, certificate, opts, hessian, verbose, progress, timings)
         status, zt, message = out.status, out.zt, out.message
     y_def, y_eq, y_in, mu = out.y_def, out.y_eq, out.y_in, out.mu
@@ -299,33 +302,48 @@ def _failed(tr: NLPTranscription, status: Status, message: str, name: str, timin
     return Solution.failed(status, message, tr.lq.t, tr.lq.layout, name, method_description(tr.lq), timings, info)
 
 
-def _barrier_tol(opts: SolverOptions) -> float:
-    """trust-constr's ``barrier_tol``: ``opts.native``'s, else ``opts.tol``."""
-    return float(opts.native.get("barrier_tol", opts.tol))
+def _complementarity_count(sc: _Scaled) -> int:
+    """The number of complementarity products: finite bounds and inequality rows."""
+    return int(np.isfinite(sc.lb).sum() + np.isfinite(sc.ub).sum()) + sc.Aineq.shape[0]
 
 
-def _needs_final_phase(out: OptimizerRun, certificate: Certificate, opts: SolverOptions) -> bool:
+def _gap_barrier(sc: _Scaled) -> float:
+    """``0.1 KKT_TOL / n_comp``: the barrier parameter at which the complementarity products (each equal to it at a
+    barrier subproblem's solution) sum to within the certificate's gap tolerance."""
+    return 0.1 * KKT_TOL / max(_complementarity_count(sc), 1)
+
+
+def _second_barrier(first: OptimizerRun, opts: SolverOptions, sc: _Scaled) -> float:
+    """The first barrier parameter of trust-constr's second phase: the barrier sequence continued — the smaller
+    of ``barrier_tol`` (``opts.native``'s, else ``opts.tol``) and one decrease (scipy's factor 0.2) below the first
+    phase's last — but not below :func:`_gap_barrier`."""
+    last = float(getattr(first.info, "barrier_parameter", 0.0))
+    return max(min(float(opts.native.get("barrier_tol", opts.tol)), 0.2 * last), _gap_barrier(sc))
+
+
+def _needs_final_phase(out: OptimizerRun, certificate: Certificate, opts: SolverOptions, sc: _Scaled) -> bool:
     """Whether a trust-constr run stopped on its own test with the primal and dual residuals within ``KKT_TOL`` but
-    the complementarity gap above it, its barrier parameter above ``barrier_tol``, and iterations left."""
-    target = _barrier_tol(opts)
+    the complementarity gap above it, its barrier parameter above :func:`_gap_barrier`, and iterations left."""
     return (out.status in (Status.OPTIMAL, Status.OPTIMAL_INACCURATE) and certificate.gap > KKT_TOL
             and max(certificate.primal_residual, certificate.dual_residual) <= KKT_TOL
-            and getattr(out.info, "barrier_parameter", 0.0) > target and (out.iterations or 0) < opts.max_iter)
+            and getattr(out.info, "barrier_parameter", 0.0) > _gap_barrier(sc)
+            and (out.iterations or 0) < opts.max_iter)
 
 
 def _final_phase(sc: _Scaled, first: OptimizerRun, certificate: Certificate, opts: SolverOptions, hessian: str,
                  verbose: int, progress: Progress | None, timings: dict[str, float]
                  ) -> tuple[OptimizerRun, Certificate]:
-    """trust-constr again from the point of ``first`` with the barrier parameter and tolerance ``barrier_tol``, the
-    iterations and the time that ``first`` left (its time added to ``timings["solve"]``; iterations and ``progress``
-    counted on from ``first``'s); the run with the smaller largest KKT residual and its certificate."""
-    target = _barrier_tol(opts)
+    """trust-constr again from the point of ``first``, with the first barrier parameter and tolerance
+    :func:`_second_barrier`, until its gradient test and the certificate hold together, in the iterations and the
+    time that ``first`` left (its time added to ``timings["solve"]``; iterations and ``progress`` counted on from
+    ``first``'s); the run with the smaller largest KKT residual and its certificate."""
+    target = _second_barrier(first, opts, sc)
     native = {**opts.native, "initial_barrier_parameter": target, "initial_barrier_tolerance": target}
     time_limit = None if opts.time_limit is None else max(opts.time_limit - timings["solve"], 0.0)
     second = replace(opts, max_iter=opts.max_iter - first.iterations, time_limit=time_limit, native=native)
     t0, done = time.perf_counter(), first.iterations
     shifted = None if progress is None else (lambda i, f, v, t: progress(done + i, f, v, timings["solve"] + t))
-    out = _run_trust_constr(sc, first.zt, second, hessian, verbose, shifted)
+    out = _run_trust_constr(sc, first.zt, second, hessian, verbose, shifted, until_certified=True)
     timings["solve"] += time.perf_counter() - t0
     if out.zt is None or not np.all(np.isfinite(out.zt)):
         return first, certificate
@@ -351,7 +369,10 @@ def _interior(zt: NDArray, lb: NDArray, ub: NDArray, push: float = BOUND_PUSH) -
 
 
 def _run_trust_constr(sc: _Scaled, zt0: NDArray, opts: SolverOptions, hessian: str, verbose: int,
-                      progress: Progress | None) -> OptimizerRun:
+                      progress: Progress | None, until_certified: bool = False) -> OptimizerRun:
+    """One scipy trust-constr run from ``zt0``. It stops on scipy's own test (Lagrangian gradient and constraint
+    violation below ``gtol``) or, with ``until_certified``, only once that test holds together with the
+    certificate's (:func:`_certificate` within ``KKT_TOL``, complementarity gap included) at an iterate."""
     tr = sc.tr
     quasi = {"bfgs": so.BFGS, "sr1": so.SR1}.get(hessian)
     if quasi is None:
@@ -376,14 +397,23 @@ def _run_trust_constr(sc: _Scaled, zt0: NDArray, opts: SolverOptions, hessian: s
               "verbose": {0: 0, 1: 0, 2: 2, 3: 3}[verbose], "sparse_jacobian": True,
               "initial_constr_penalty": INITIAL_CONSTR_PENALTY}
     native.update(opts.native)
+    gtol = native["gtol"]
+    if until_certified:
+        native["gtol"] = 0.0  # scipy's test alone never stops the run: the callback applies it with the certificate's
     start = time.perf_counter()
+    certified = [False]
 
     def callback(intermediate_result):
+        r = intermediate_result
         if progress is not None:
-            r = intermediate_result
             progress(int(r.nit), float(r.fun) / sc.sigma, float(r.constr_violation), time.perf_counter() - start)
+        if until_certified and r.optimality < gtol and r.constr_violation < gtol:
+            certified[0] = _meets(_certificate(sc, r.x, *_split_multipliers(r.v, n_eq, n_in, has_bounds, tr.n)))
+            if certified[0]:
+                return True
         if opts.time_limit is not None and time.perf_counter() - start > opts.time_limit:
             raise StopIteration
+        return False
 
     banded = "factorization_method" not in native  # an explicit one is scipy's own
     try:
@@ -392,19 +422,29 @@ def _run_trust_constr(sc: _Scaled, zt0: NDArray, opts: SolverOptions, hessian: s
                               constraints=constraints, bounds=bounds, options=native, callback=callback)
     except (np.linalg.LinAlgError, FloatingPointError, RuntimeError) as exc:
         return OptimizerRun(Status.NUMERICAL_ERROR, None, message=f"trust-constr failed: {type(exc).__name__}: {exc}")
-    status = _TRUST_CONSTR_STATUS.get(res.status, Status.SOLVER_ERROR)
-    v = list(res.v)
-    y_def = np.asarray(v.pop(0))
-    y_eq = np.asarray(v.pop(0)) if n_eq else np.zeros(0)
-    y_in = np.asarray(v.pop(0)) if n_in else np.zeros(0)
-    mu = np.asarray(v.pop(0)) if has_bounds else np.zeros(tr.n)
-    message = (f"trust-constr: {res.message} ({res.nit} iterations, optimality {res.optimality:.2e}, "
+    status = Status.OPTIMAL if certified[0] else _TRUST_CONSTR_STATUS.get(res.status, Status.SOLVER_ERROR)
+    y_def, y_eq, y_in, mu = _split_multipliers(res.v, n_eq, n_in, has_bounds, tr.n)
+    stop = (f"the gradient test (gtol={gtol:g}) and the KKT residuals within {KKT_TOL:g}" if certified[0]
+            else res.message)
+    message = (f"trust-constr: {stop} ({res.nit} iterations, optimality {res.optimality:.2e}, "
                f"constraint violation {res.constr_violation:.2e})")
     if status is Status.INFEASIBLE:
         message += "; the constraints could not be satisfied (locally infeasible, or try another initial guess)"
     elif status is Status.OPTIMAL_INACCURATE:
         message += f"; stopped on a trust radius below xtol before reaching gtol={opts.tol:g}"
     return OptimizerRun(status, res.x, y_def, y_eq, y_in, mu, message, res, int(res.nit))
+
+
+def _split_multipliers(v: list[NDArray], n_eq: int, n_in: int, has_bounds: bool, n: int
+                       ) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+    """trust-constr's multipliers ``v`` (one array per constraint object, in the order of
+    :func:`_run_trust_constr`) as ``(y_def, y_eq, y_in, mu)``."""
+    v = list(v)
+    y_def = np.asarray(v.pop(0))
+    y_eq = np.asarray(v.pop(0)) if n_eq else np.zeros(0)
+    y_in = np.asarray(v.pop(0)) if n_in else np.zeros(0)
+    mu = np.asarray(v.pop(0)) if has_bounds else np.zeros(n)
+    return y_def, y_eq, y_in, mu
 
 
 # -- IPOPT (cyipopt) --------------------------------------------------------------------------------------------
@@ -424,8 +464,7 @@ def _run_ipopt(sc: _Scaled, zt0: NDArray, opts: SolverOptions, hessian: str, ver
     exact = hessian == "exact"
     callbacks, cl, cu = _ipopt_callbacks(sc, exact, progress)
     nlp = cyipopt.Problem(n=sc.tr.n, m=cl.size, problem_obj=callbacks, lb=sc.lb, ub=sc.ub, cl=cl, cu=cu)
-    n_comp = int(np.isfinite(sc.lb).sum() + np.isfinite(sc.ub).sum()) + sc.Aineq.shape[0]
-    _set_ipopt_options(nlp, cyipopt, opts, verbose, exact, n_comp)
+    _set_ipopt_options(nlp, cyipopt, opts, verbose, exact, _complementarity_count(sc))
     zt, info = nlp.solve(zt0)
     status = _IPOPT_STATUS.get(int(info["status"]), Status.SOLVER_ERROR)
     y = np.asarray(info["mult_g"])
@@ -566,12 +605,13 @@ def _certificate(sc: _Scaled, zt: NDArray, y_def: NDArray, y_eq: NDArray, y_in: 
 
 def _user_residual(tr: NLPTranscription, z: NDArray) -> float:
     """The largest relative violation of the defects, linear rows and bounds at ``z`` in the user's units
-    (:func:`dtqp.residuals.user_residual` of the linearization at ``z``, whose defect rows are ``J z = J z − ζ``)."""
+    (:func:`dtqp.residuals.user_residual` of the linearization at ``z``, whose defect rows are ``J z = J z − ζ``,
+    each variable measured by its component's magnitude over the mesh, as for a QP)."""
     J = tr.defects_jacobian(z)
     n = z.size
     lin = QPData(sp.csc_matrix((n, n)), np.zeros(n), 0.0, sp.vstack([J, tr.Aeq], format="csc"),
                  np.concatenate([J @ z - tr.defects(z), tr.beq]), tr.Aineq.tocsc(), tr.bineq, tr.lb, tr.ub)
-    return user_residual(lin, z)
+    return user_residual(lin, z, component_ids(tr.lq.layout, n))
 
 
 def _multipliers(tr: NLPTranscription, y_def: NDArray, y_eq: NDArray, y_in: NDArray, mu: NDArray) -> Multipliers:

@@ -32,6 +32,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from scipy.integrate import trapezoid
 
 import dtqp
 from dtqp.nlp import NLProblem, detect_sparsity, progress_printer, solve_nlp
@@ -276,8 +277,9 @@ class SimultaneousProblem:
         default 0.1): the study's starts — the certified QP optimum at the start plant for the active case, the
         damping coefficients projected from it and their TR states for the damper case — satisfy every defect
         and are near a local optimum, which a large barrier parameter would first leave for the centre of the
-        bounds (plant and damper coefficients) and then walk back to. With IPOPT the options are
-        :func:`ipopt_options`."""
+        bounds (plant and damper coefficients) and then walk back to; and, as its ``gtol`` is absolute, the objective
+        is scaled by the reciprocal of the index at the start (trapezoid rule on the start's mesh). With IPOPT the
+        options are :func:`ipopt_options`."""
         nu = self.B.shape[1]
         U0 = guess.U if self.device == "active" or c_ref is None else np.full((guess.t.size, nu), c_ref)
         x_scale = np.maximum(np.max(np.abs(guess.X), axis=0), 1e-6)
@@ -286,8 +288,13 @@ class SimultaneousProblem:
         method = method or self.cfg.nlp_solver or default_nlp_method()
         native = ({"initial_barrier_parameter": START_BARRIER, "initial_barrier_tolerance": START_BARRIER}
                   if method == "trust-constr" else ipopt_options(self.cfg))
+        sigma = 1.0
+        if method == "trust-constr":  # its gtol is absolute: the objective scaled to O(1) at the start
+            J0 = float(trapezoid(self.L(guess.t, guess.X, U0, np.ones(len(self.plant))), guess.t))
+            sigma = 1.0 / J0 if np.isfinite(J0) and J0 > 0 else 1.0
         return solve_nlp(self.problem(), nt=self.cfg.nt, defects="TR", quadrature="CTR",
                          initial_guess=(guess.X, U0, np.ones(len(self.plant))), scaling=scaling, method=method,
+                         objective_scale=sigma,
                          options={"max_iter": max_iter, "native": native, **({} if tol is None else {"tol": tol})},
                          verbose=verbose, progress=progress)
 

@@ -295,12 +295,23 @@ def bounded_plant_problem() -> NLProblem:
                      bounds=[("x0", [1.0, 0.0], [1.0, 0.0]), ("p", [0.1], [5.0]), ("u", [-0.5], [0.5])])
 
 
-def test_trust_constr_second_phase_closes_the_gap():
+@pytest.mark.parametrize("nt", [41, 201, 401])
+def test_trust_constr_second_phase_closes_the_gap(nt):
     """trust-constr stops on its gradient test with a complementarity gap above KKT_TOL here; the second phase (from
-    that point, with the barrier parameter at barrier_tol) ends optimal, iterations counted over both."""
-    sol = solve_nlp(bounded_plant_problem(), nt=41)
+    that point, with the barrier parameter at most 0.1 KKT_TOL / (number of bounds), run until its gradient test
+    and the certificate hold together) ends optimal, iterations counted over both. On the finer meshes scipy's
+    test alone stopped the second phase with the gap still above KKT_TOL; IPOPT's objective agrees within both gaps. The
+    residual in the user's units measures x(0) = 0 (met to rounding) by the state's magnitude over the mesh, not
+    by the rounding error itself (which made it 1)."""
+    sol = solve_nlp(bounded_plant_problem(), nt=nt)
     assert sol.status is dtqp.Status.OPTIMAL and "second phase" in sol.message, sol.message
     assert sol.certificate.gap <= 1e-6 and sol.iterations > sol.info.nit
+    assert sol.certificate.user_primal_residual <= 1e-6
+    if HAS_IPOPT:
+        ref = solve_nlp(bounded_plant_problem(), nt=nt, method="ipopt")
+        assert ref.status is dtqp.Status.OPTIMAL and ref.certificate.user_primal_residual <= 1e-6
+        # each certificate's gap is at most 1e-6 (1 + |objective|): so far apart at most, on this convex-like problem
+        assert abs(sol.objective - ref.objective) <= 2e-6 * (1 + abs(ref.objective))
 
 
 def test_trust_constr_start_on_active_bounds_stays_there():
