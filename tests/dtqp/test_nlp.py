@@ -279,12 +279,19 @@ def test_unreachable_target_is_not_reported_optimal():
 
 
 def test_inaccurate_stop_is_flagged(peer_case_dir):
-    """trust-constr stops the LP bryson-ho-116 with a complementarity gap: reported, not called optimal."""
+    """trust-constr stops the LP bryson-ho-116 on its gradient test with a complementarity gap above KKT_TOL. With
+    iterations left the second phase closes it (optimal, at the QP's objective within the gaps); with none left the
+    stop is reported optimal_inaccurate with the residuals, not optimal."""
     lq, _ = _peer("bryson-ho-116")
-    sol = solve_nlp(NLProblem.from_lq(lq), nt=40)
+    problem = NLProblem.from_lq(lq)
     ref = dtqp.solve(lq, nt=40)
-    if abs(sol.objective - ref.objective) > 1e-6 * ref.objective:
-        assert sol.status is dtqp.Status.OPTIMAL_INACCURATE and "KKT residuals" in sol.message
+    sol = solve_nlp(problem, nt=40)
+    assert sol.status is dtqp.Status.OPTIMAL and "second phase" in sol.message, sol.message
+    assert abs(sol.objective - ref.objective) <= 2e-6 * (1 + abs(ref.objective))
+    first = sol.iterations - sol.info.nit  # the first phase's iterations
+    cut = solve_nlp(problem, nt=40, options={"max_iter": first})
+    assert cut.status is dtqp.Status.OPTIMAL_INACCURATE and "KKT residuals" in cut.message, cut.message
+    assert cut.certificate.gap > KKT_TOL
 
 
 def bounded_plant_problem() -> NLProblem:
@@ -298,11 +305,11 @@ def bounded_plant_problem() -> NLProblem:
 @pytest.mark.parametrize("nt", [41, 201, 401])
 def test_trust_constr_second_phase_closes_the_gap(nt):
     """trust-constr stops on its gradient test with a complementarity gap above KKT_TOL here; the second phase (from
-    that point, with the barrier parameter at most 0.1 KKT_TOL / (number of bounds), run until its gradient test
-    and the certificate hold together) ends optimal, iterations counted over both. On the finer meshes scipy's
-    test alone stopped the second phase with the gap still above KKT_TOL; IPOPT's objective agrees within both gaps. The
-    residual in the user's units measures x(0) = 0 (met to rounding) by the state's magnitude over the mesh, not
-    by the rounding error itself (which made it 1)."""
+    that point, the barrier sequence continued down to 0.1 KKT_TOL / (number of bounds), run until its gradient
+    test and the certificate hold together) ends optimal, iterations counted over both. On the finer meshes
+    scipy's test alone stopped the second phase with the gap still above KKT_TOL; IPOPT's objective agrees within
+    both gaps. The residual in the user's units measures x(0) = 0 (met to rounding) by the state's magnitude over
+    the mesh, not by the rounding error itself (which made it 1)."""
     sol = solve_nlp(bounded_plant_problem(), nt=nt)
     assert sol.status is dtqp.Status.OPTIMAL and "second phase" in sol.message, sol.message
     assert sol.certificate.gap <= 1e-6 and sol.iterations > sol.info.nit
