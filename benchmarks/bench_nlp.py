@@ -1,7 +1,7 @@
 """The rail NLP cases S2 (linear semi-active dampers) and S3 (MR dampers): dtqp.nlp with IPOPT and with
 trust-constr against a hand-written CasADi anchor, in one run.
 
-    python benchmarks/bench_nlp.py                      # S2 and S3 at nt = 101 and 401 (T = 1 s)
+    python benchmarks/bench_nlp.py --tc-time-limit 900  # S2 and S3 at nt = 101 and 401 (T = 1 s)
     python benchmarks/bench_nlp.py --nt 101 --cases S2 --no-trust-constr
     python benchmarks/bench_nlp.py --nt 41 --horizon 0.4      # the study's --quick mesh, with trust-constr
     python benchmarks/bench_nlp.py --nt 101 --initial periodic --start nested   # the study's default case
@@ -28,6 +28,9 @@ dtqp IPOPT / anchor and trust-constr / dtqp IPOPT; objectives are compared at 1e
 whose states are multiplied by ``1 + 1e-13 ξ`` (``ξ`` standard normal, seeds ``1..K``), a change at the level of a
 different BLAS's rounding. A robust path gives the same iterations every time; the spread (min, median, max)
 is the range a user on another machine may see.
+
+``--tc-time-limit S`` stops each trust-constr run after ``S`` seconds of wall time (status ``time_limit``; its
+objective is then the last iterate's), so that the whole table, nt 401 included, ends in bounded time.
 """
 from __future__ import annotations
 
@@ -85,9 +88,10 @@ def s3_case(cfg: StudyConfig, theta: list[float]) -> tuple[MRProblem, tuple, dtq
         dict(MR_IPOPT_OPTIONS), None
 
 
-def run_dtqp(name: str, cfg: StudyConfig, theta: list[float], method: str, seed: int | None = None) -> dict:
+def run_dtqp(name: str, cfg: StudyConfig, theta: list[float], method: str, seed: int | None = None,
+             time_limit: float | None = None) -> dict:
     """One dtqp.nlp solve; ``seed``: the start's states multiplied by ``1 + PERTURBATION ξ`` (``ξ`` standard normal
-    from that seed)."""
+    from that seed); ``time_limit``: the solve's wall-clock limit [s]."""
     case, guess, _, _, qp = (s2_case if name == "S2" else s3_case)(cfg, theta)
     if seed is not None:
         factor = 1 + PERTURBATION * np.random.default_rng(seed).standard_normal(guess[0].shape)
@@ -95,9 +99,9 @@ def run_dtqp(name: str, cfg: StudyConfig, theta: list[float], method: str, seed:
         qp = None if qp is None else dataclasses.replace(qp, X=qp.X * factor)
     start = time.perf_counter()
     if name == "S2":
-        sol = case.solve(qp, c_ref=float(guess[1][0, 0]), method=method)
+        sol = case.solve(qp, c_ref=float(guess[1][0, 0]), method=method, time_limit=time_limit)
     else:
-        sol = case.solve(guess, method=method)
+        sol = case.solve(guess, method=method, time_limit=time_limit)
     return {"solver": f"dtqp.nlp {method}", "time": time.perf_counter() - start, "iterations": sol.iterations,
             "objective": float(sol.objective), "status": sol.status.value, "P": sol.P}
 
@@ -183,6 +187,8 @@ def main() -> None:
                         help="the start plant: the reference car's, or the nested co-design optimum's (S1 nested)")
     parser.add_argument("--cases", nargs="+", default=["S2", "S3"], choices=["S2", "S3"])
     parser.add_argument("--no-trust-constr", action="store_true", help="skip the trust-constr runs")
+    parser.add_argument("--tc-time-limit", type=float, default=None, metavar="S",
+                        help="stop each trust-constr run after S seconds (status time_limit)")
     parser.add_argument("--perturb", type=int, default=0, metavar="K",
                         help="instead of the comparison: dtqp.nlp IPOPT from the start and K starts perturbed by "
                              f"{PERTURBATION:g} relative")
@@ -214,7 +220,7 @@ def run(args: argparse.Namespace) -> None:
                 continue
             rows = [run_casadi(name, cfg, theta), run_dtqp(name, cfg, theta, "ipopt")]
             if not args.no_trust_constr:
-                rows.append(run_dtqp(name, cfg, theta, "trust-constr"))
+                rows.append(run_dtqp(name, cfg, theta, "trust-constr", time_limit=args.tc_time_limit))
             anchor, ipopt = rows[0], rows[1]
             for r in rows:
                 ratio = "" if r is anchor else (f"{r['time'] / anchor['time']:.2f}x anchor" if r is ipopt

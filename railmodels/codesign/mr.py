@@ -447,11 +447,12 @@ class MRProblem(SimultaneousProblem):
 
     def solve(self, guess: tuple[NDArray, NDArray, NDArray] | dtqp.Solution | None = None, verbose: int = 0,
               max_iter: int = 500, method: str | None = None, tol: float = 1e-8, progress: Any = None,
-              ipopt_options: dict[str, Any] | None = None) -> dtqp.Solution:
+              ipopt_options: dict[str, Any] | None = None, time_limit: float | None = None) -> dtqp.Solution:
         """Solve the MR NLP from ``guess`` (default :meth:`initial_guess`, which starts at the reference plant);
         IPOPT and trust-constr both start with the barrier parameter ``IPOPT_OPTIONS["mu_init"]``.
         ``ipopt_options``: IPOPT options on top of :data:`IPOPT_OPTIONS` (e.g. :data:`RETRY_IPOPT_OPTIONS`; with
-        ``method="ipopt"`` only)."""
+        ``method="ipopt"`` only). ``time_limit``: wall-clock limit [s] of the solve (status ``time_limit`` when
+        reached)."""
         method = method or self.cfg.nlp_solver or default_nlp_method()
         if ipopt_options and method != "ipopt":
             raise RailModelsError(f"ipopt_options apply to method='ipopt' only; got method={method!r} with "
@@ -472,7 +473,8 @@ class MRProblem(SimultaneousProblem):
             sigma = 1.0 / max(self.index(self.mesh(X0.shape[0]), X0, P0), 1e-300)
         return solve_nlp(self.problem(), nt=self.cfg.nt, defects="TR", quadrature="CTR", initial_guess=guess,
                          scaling=scaling, method=method, objective_scale=sigma,
-                         options={"max_iter": max_iter, "tol": tol, "native": native}, verbose=verbose,
+                         options={"max_iter": max_iter, "tol": tol, "native": native, "time_limit": time_limit},
+                         verbose=verbose,
                          progress=progress)
 
 

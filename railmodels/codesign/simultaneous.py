@@ -269,9 +269,10 @@ class SimultaneousProblem:
 
     def solve(self, guess: dtqp.Solution, c_ref: float | None = None, verbose: int = 0,
               max_iter: int = 500, method: str | None = None, progress: Any = None,
-              tol: float | None = None) -> dtqp.Solution:
+              tol: float | None = None, time_limit: float | None = None) -> dtqp.Solution:
         """Solve from the reference plant; ``guess`` gives the state (and, for ``active`` or without ``c_ref``,
-        control) start; ``tol`` the optimizer's tolerance (default dtqp.nlp's).
+        control) start; ``tol`` the optimizer's tolerance (default dtqp.nlp's); ``time_limit`` a wall-clock limit
+        [s] of the solve (status ``time_limit`` when reached).
 
         With trust-constr the first barrier parameter and barrier tolerance are :data:`START_BARRIER` (scipy's
         default 0.1): the study's starts — the certified QP optimum at the start plant for the active case, the
@@ -295,7 +296,8 @@ class SimultaneousProblem:
         return solve_nlp(self.problem(), nt=self.cfg.nt, defects="TR", quadrature="CTR",
                          initial_guess=(guess.X, U0, np.ones(len(self.plant))), scaling=scaling, method=method,
                          objective_scale=sigma,
-                         options={"max_iter": max_iter, "native": native, **({} if tol is None else {"tol": tol})},
+                         options={"max_iter": max_iter, "native": native, "time_limit": time_limit,
+                                  **({} if tol is None else {"tol": tol})},
                          verbose=verbose, progress=progress)
 
 

@@ -1,12 +1,15 @@
 """The start of the linear-damper NLP projected from the active forces (railmodels.codesign.studies.damper_start):
 inside the damper range, a TR trajectory of the damped car (every defect and the initial condition met), the
-active forces reproduced where the projection is not clipped, and the same optimum as from the passive car."""
+active forces reproduced where the projection is not clipped, and the same optimum as from the passive car; and
+a time limit ending both NLP cases (damper and MR) with its status."""
 from __future__ import annotations
 
 import importlib.util
 
 import numpy as np
 import pytest
+
+import dtqp
 
 from railmodels.codesign import DAMPER_RANGE, SECONDARY, PlantProblem, SimultaneousProblem, StudyConfig
 from railmodels.codesign.cases import solve_qp_case
@@ -59,3 +62,17 @@ def test_same_optimum_as_from_the_passive_car():
     reference = case.solve(passive, c_ref=case.lq.model.vehicle.suspension.c_sy)
     assert projected.status.is_optimal and reference.status.is_optimal, (projected.message, reference.message)
     assert abs(projected.objective - reference.objective) <= 1e-6 * abs(reference.objective)
+
+
+@pytest.mark.parametrize("method", ["trust-constr", pytest.param("ipopt", marks=pytest.mark.skipif(
+    importlib.util.find_spec("cyipopt") is None, reason="cyipopt not installed"))])
+def test_a_time_limit_ends_the_damper_and_mr_solves_with_its_status(method):
+    """``time_limit`` reaches the optimizer of both NLP cases: a limit far below one iteration's time ends the
+    solve with status ``time_limit``, not with a result presented as optimal."""
+    from railmodels.codesign import MRProblem
+    cfg = StudyConfig(nt=21, horizon=0.2)
+    case, _, start = _start(cfg)
+    damper = case.solve(start, method=method, time_limit=1e-6)
+    mr = MRProblem(cfg, SECONDARY, THETA).solve(method=method, time_limit=1e-6)
+    for sol in (damper, mr):
+        assert sol.status is dtqp.Status.TIME_LIMIT, sol.message
