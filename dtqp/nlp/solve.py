@@ -10,8 +10,9 @@ and shifts of a :class:`~dtqp.scaling.Scaling`; defect rows divided by the state
 Multipliers are returned in the convention of :mod:`dtqp.qp` (``∇φ + ∂ζᵀ ν + A_eqᵀ y + A_inᵀ λ + μ = 0``,
 ``λ ≥ 0``, ``μ > 0`` at active upper bounds) — scipy's ``trust-constr`` uses the same signs. The
 ``certificate`` holds the first-order KKT residuals of the NLP evaluated as for a QP on its linearization at the
-solution (primal: defects and linear rows; dual: the Lagrangian gradient; gap: complementarity). It is never
-``certified``: first-order conditions of a nonconvex NLP say nothing about global optimality.
+solution (primal: defects and linear rows; dual: the Lagrangian gradient, also per component size; gap:
+complementarity). It is never ``certified``: first-order conditions of a nonconvex NLP say nothing about global
+optimality.
 
 trust-constr's interior point starts every bound slack at ``max(1.5 × distance, 1)``, which leaves a feasible start
 infeasible in its slack equations (by the whole slack where a variable sits on its bound) and spends iterations
@@ -46,7 +47,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..backends.base import SolverOptions, Status
 from ..certificate import Certificate, Convexity, kkt_residuals
-from ..residuals import component_ids, user_residual
+from ..residuals import component_ids, component_scale, user_residual
 from ..errors import SolverNotInstalledError, ValidationError
 from ..qp import QPData
 from ..quadrature import Quadrature
@@ -591,14 +592,28 @@ def _meets(certificate: Certificate) -> bool:
 
 def _certificate(sc: _Scaled, zt: NDArray, y_def: NDArray, y_eq: NDArray, y_in: NDArray, mu: NDArray
                  ) -> Certificate:
-    """First-order KKT residuals of the (scaled) NLP, evaluated on its linearization at ``zt``."""
+    """First-order KKT residuals of the (scaled) NLP, evaluated on its linearization at ``zt``.
+
+    The dual residual is the larger of the one in the optimizer's variables ``z̃`` and the one in the variables
+    ``w = z̃ / m`` with ``m`` each component's magnitude over the mesh (:func:`dtqp.residuals.component_scale`,
+    ``1`` for a component that is zero throughout). The second is unchanged when the user measures a variable in
+    other units: a Lagrangian gradient ``r`` that looks small only because its variable is large (``|r_j| m_j``,
+    the first-order change of the Lagrangian when the component moves by its own size, is not small) is not
+    taken for stationarity."""
     J = sc.defects_jacobian(zt)
     grad = sc.gradient(zt)
     n = zt.size
-    lin = QPData(sp.csc_matrix((n, n)), grad, sc.objective(zt) - grad @ zt,
-                 sp.vstack([J, sc.Aeq], format="csc"), np.concatenate([J @ zt - sc.defects(zt), sc.beq]),
-                 sc.Aineq.tocsc(), sc.bineq, sc.lb, sc.ub)
-    primal, dual, gap = kkt_residuals(lin, zt, np.concatenate([y_def, y_eq]), y_in, mu)
+    A_eq = sp.vstack([J, sc.Aeq], format="csc")
+    y = np.concatenate([y_def, y_eq])
+    lin = QPData(sp.csc_matrix((n, n)), grad, sc.objective(zt) - grad @ zt, A_eq,
+                 np.concatenate([J @ zt - sc.defects(zt), sc.beq]), sc.Aineq.tocsc(), sc.bineq, sc.lb, sc.ub)
+    primal, dual, gap = kkt_residuals(lin, zt, y, y_in, mu)
+    m = component_scale(lin, zt, component_ids(sc.tr.lq.layout, n))
+    m = np.where(m > 0, m, 1.0)
+    M = sp.diags(m, format="csc")
+    per_size = QPData(lin.H, grad * m, lin.c0, (A_eq @ M).tocsc(), lin.beq, (lin.Aineq @ M).tocsc(), lin.bineq,
+                      sc.lb / m, sc.ub / m)
+    dual = max(dual, kkt_residuals(per_size, zt / m, y, y_in, mu * m)[1])
     convexity = Convexity(None, "not checked (nonlinear program: first-order conditions only)", float("nan"))
     return Certificate(primal, dual, gap, KKT_TOL, convexity, False, _user_residual(sc.tr, sc.z(zt)))
 

@@ -278,6 +278,26 @@ def test_unreachable_target_is_not_reported_optimal():
     assert not sol.status.is_optimal, sol.message
 
 
+@pytest.mark.parametrize("size", [1.0, 1e8])
+def test_optimal_does_not_depend_on_the_units_of_a_state(size):
+    """x' = x u from x(0) = s to x(1) = e s has the same optimal controls for every s. Unscaled, with s = 1e8,
+    trust-constr stops on its gradient test 0.5 % above the optimum: the Lagrangian gradient in x is small only
+    because x is large (its multipliers are of size 1/s). The certificate measures it per component size as well,
+    so that stop is not reported optimal; with the state scaled by s the same problem solves to optimal."""
+    def problem():
+        return exponential_problem(bounds=[("x0", [size], [size]), ("xf", [np.e * size], [np.e * size])])
+    scaled = solve_nlp(problem(), nt=21, scaling=dtqp.Scaling(x=[size], u=[1.0]))
+    assert scaled.status is dtqp.Status.OPTIMAL, scaled.message
+    unscaled = solve_nlp(problem(), nt=21)
+    if unscaled.status is dtqp.Status.OPTIMAL:
+        assert abs(unscaled.objective - scaled.objective) <= 1e-6 * (1 + abs(scaled.objective))
+    else:
+        assert unscaled.certificate.dual_residual > KKT_TOL and "KKT residuals" in unscaled.message
+    if size == 1e8:  # the stop this test is about: it must be there, and not be called optimal
+        assert abs(unscaled.objective - scaled.objective) > 1e-3
+        assert unscaled.status is dtqp.Status.OPTIMAL_INACCURATE
+
+
 def test_inaccurate_stop_is_flagged(peer_case_dir):
     """trust-constr stops the LP bryson-ho-116 on its gradient test with a complementarity gap above KKT_TOL. With
     iterations left the second phase closes it (optimal, at the QP's objective within the gaps); with none left the
