@@ -259,8 +259,10 @@ def solve_nlp(problem: NLProblem, nt: int | None = 100, defects: str = "TR",
     t0 = time.perf_counter()
     certificate = _certificate(sc, zt, out.y_def, out.y_eq, out.y_in, out.mu)
     timings["certify"] = time.perf_counter() - t0
-    if method == "trust-constr" and _needs_final_phase(out, certificate, opts, sc):
-        out, certificate = _final_phase(sc, out, certificate, opts, hessian, verbose, progress, timings)
+    if method == "trust-constr":
+        _judge_violation(out, certificate)
+        if _needs_final_phase(out, certificate, opts, sc):
+            out, certificate = _final_phase(sc, out, certificate, opts, hessian, verbose, progress, timings)
         status, zt, message = out.status, out.zt, out.message
     y_def, y_eq, y_in, mu = out.y_def, out.y_eq, out.y_in, out.mu
     if status is Status.OPTIMAL and not _meets(certificate):
@@ -349,11 +351,27 @@ def _final_phase(sc: _Scaled, first: OptimizerRun, certificate: Certificate, opt
     if out.zt is None or not np.all(np.isfinite(out.zt)):
         return first, certificate
     final = _certificate(sc, out.zt, out.y_def, out.y_eq, out.y_in, out.mu)
+    _judge_violation(out, final)
     if _residual(final) > _residual(certificate):
         return first, certificate
     out.iterations = first.iterations + (out.iterations or 0)
     out.message += f"; second phase with barrier parameter {target:g} after {first.iterations} iterations"
     return out, final
+
+
+def _judge_violation(out: OptimizerRun, certificate: Certificate) -> None:
+    """Status and message of a trust-constr run that scipy ended with its constraint violation above ``gtol``
+    (its status 4, after the gradient or the step-size test; here ``INFEASIBLE``), judged by the certificate: a
+    point whose KKT primal residual is within ``KKT_TOL`` is feasible as far as dtqp measures, and the run is
+    ``OPTIMAL_INACCURATE``; otherwise the constraints were not met (locally infeasible, or a stalled run)."""
+    if out.status is not Status.INFEASIBLE or getattr(out.info, "status", None) != 4:
+        return
+    if certificate.primal_residual <= KKT_TOL:
+        out.status = Status.OPTIMAL_INACCURATE
+        out.message += (f"; the constraint violation is above gtol but the KKT primal residual "
+                        f"({certificate.primal_residual:.1e}) within {KKT_TOL:g}")
+    else:
+        out.message += "; the constraints could not be satisfied (locally infeasible, or try another initial guess)"
 
 
 def _residual(certificate: Certificate) -> float:
@@ -429,9 +447,7 @@ def _run_trust_constr(sc: _Scaled, zt0: NDArray, opts: SolverOptions, hessian: s
             else res.message)
     message = (f"trust-constr: {stop} ({res.nit} iterations, optimality {res.optimality:.2e}, "
                f"constraint violation {res.constr_violation:.2e})")
-    if status is Status.INFEASIBLE:
-        message += "; the constraints could not be satisfied (locally infeasible, or try another initial guess)"
-    elif status is Status.OPTIMAL_INACCURATE:
+    if status is Status.OPTIMAL_INACCURATE:
         message += f"; stopped on a trust radius below xtol before reaching gtol={opts.tol:g}"
     return OptimizerRun(status, res.x, y_def, y_eq, y_in, mu, message, res, int(res.nit))
 

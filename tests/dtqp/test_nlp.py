@@ -298,6 +298,16 @@ def test_optimal_does_not_depend_on_the_units_of_a_state(size):
         assert unscaled.status is dtqp.Status.OPTIMAL_INACCURATE
 
 
+def test_a_violation_above_gtol_at_a_feasible_point_is_not_called_infeasible():
+    """scipy ends trust-constr with its status 4 when the constraint violation is above gtol after the gradient or
+    the step-size test; with gtol = 0 every stop is one, here at a violation of 1e-16. The problem is not
+    infeasible: the run is optimal_inaccurate, and says why (an unreachable target stays not optimal: above)."""
+    sol = solve_nlp(pendulum_problem(), nt=21, options={"native": {"gtol": 0.0}})
+    assert sol.info.status == 4
+    assert sol.status is dtqp.Status.OPTIMAL_INACCURATE and "KKT primal residual" in sol.message, sol.message
+    assert sol.certificate.primal_residual <= KKT_TOL
+
+
 def test_inaccurate_stop_is_flagged(peer_case_dir):
     """trust-constr stops the LP bryson-ho-116 on its gradient test with a complementarity gap above KKT_TOL. With
     iterations left the second phase closes it (optimal, at the QP's objective within the gaps); with none left the
