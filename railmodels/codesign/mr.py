@@ -474,8 +474,7 @@ class MRProblem(SimultaneousProblem):
         return solve_nlp(self.problem(), nt=self.cfg.nt, defects="TR", quadrature="CTR", initial_guess=guess,
                          scaling=scaling, method=method, objective_scale=sigma,
                          options={"max_iter": max_iter, "tol": tol, "native": native, "time_limit": time_limit},
-                         verbose=verbose,
-                         progress=progress)
+                         verbose=verbose, progress=progress)
 
 
 def run_mr(name: str, cfg: StudyConfig, plant: Sequence[str], theta_ref: Sequence[float], verbose: int = 0,

@@ -10,8 +10,7 @@ import numpy as np
 import pytest
 
 import dtqp
-
-from railmodels.codesign import DAMPER_RANGE, SECONDARY, PlantProblem, SimultaneousProblem, StudyConfig
+from railmodels.codesign import DAMPER_RANGE, SECONDARY, MRProblem, PlantProblem, SimultaneousProblem, StudyConfig
 from railmodels.codesign.cases import solve_qp_case
 from railmodels.codesign.studies import damper_start
 from railmodels.vehicle import THESIS_REFERENCE_SECONDARY
@@ -69,7 +68,6 @@ def test_same_optimum_as_from_the_passive_car():
 def test_a_time_limit_ends_the_damper_and_mr_solves_with_its_status(method):
     """``time_limit`` reaches the optimizer of both NLP cases: a limit far below one iteration's time ends the
     solve with status ``time_limit``, not with a result presented as optimal."""
-    from railmodels.codesign import MRProblem
     cfg = StudyConfig(nt=21, horizon=0.2)
     case, _, start = _start(cfg)
     damper = case.solve(start, method=method, time_limit=1e-6)
