@@ -40,11 +40,12 @@ def component_ids(layout: object, n: int) -> NDArray[np.intp]:
     return ids
 
 
-def component_scale(qp: QPData, z: NDArray, components: NDArray | None) -> NDArray:
-    """``s_j``: the largest ``|z|``, finite ``|lb|`` and ``|ub|`` over the component of entry ``j``."""
+def component_scale(qp: QPData, z: NDArray, components: NDArray | None, bounds: bool = True) -> NDArray:
+    """``s_j``: the largest ``|z|`` and (``bounds``) finite ``|lb|`` and ``|ub|`` over the component of entry
+    ``j``."""
     with np.errstate(invalid="ignore"):
-        entry = np.max(np.abs(np.vstack([z, np.where(np.isfinite(qp.lb), qp.lb, 0.0),
-                                         np.where(np.isfinite(qp.ub), qp.ub, 0.0)])), axis=0)
+        entry = np.abs(z) if not bounds else np.max(np.abs(np.vstack([
+            z, np.where(np.isfinite(qp.lb), qp.lb, 0.0), np.where(np.isfinite(qp.ub), qp.ub, 0.0)])), axis=0)
     if components is None or components.size != entry.size:
         return entry
     scale = entry.copy()

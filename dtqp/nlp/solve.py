@@ -611,11 +611,11 @@ def _certificate(sc: _Scaled, zt: NDArray, y_def: NDArray, y_eq: NDArray, y_in: 
     """First-order KKT residuals of the (scaled) NLP, evaluated on its linearization at ``zt``.
 
     The dual residual is the larger of the one in the optimizer's variables ``z̃`` and the one in the variables
-    ``w = z̃ / m`` with ``m`` each component's magnitude over the mesh (:func:`dtqp.residuals.component_scale`,
-    ``1`` for a component that is zero throughout). The second is unchanged when the user measures a variable in
-    other units: a Lagrangian gradient ``r`` that looks small only because its variable is large (``|r_j| m_j``,
-    the first-order change of the Lagrangian when the component moves by its own size, is not small) is not
-    taken for stationarity."""
+    ``w = z̃ / m``, ``m`` each component's largest ``|z̃|`` over the mesh (:func:`dtqp.residuals.component_scale`
+    without the bounds, which may be loose; ``1`` for a component that is zero throughout). The second is unchanged
+    when the user measures a variable in other units: a Lagrangian gradient ``r`` that looks small only because
+    its variable is large (``|r_j| m_j``, the first-order change of the Lagrangian when the component moves by its
+    own size, is not small) is not taken for stationarity."""
     J = sc.defects_jacobian(zt)
     grad = sc.gradient(zt)
     n = zt.size
@@ -624,7 +624,7 @@ def _certificate(sc: _Scaled, zt: NDArray, y_def: NDArray, y_eq: NDArray, y_in: 
     lin = QPData(sp.csc_matrix((n, n)), grad, sc.objective(zt) - grad @ zt, A_eq,
                  np.concatenate([J @ zt - sc.defects(zt), sc.beq]), sc.Aineq.tocsc(), sc.bineq, sc.lb, sc.ub)
     primal, dual, gap = kkt_residuals(lin, zt, y, y_in, mu)
-    m = component_scale(lin, zt, component_ids(sc.tr.lq.layout, n))
+    m = component_scale(lin, zt, component_ids(sc.tr.lq.layout, n), bounds=False)
     m = np.where(m > 0, m, 1.0)
     M = sp.diags(m, format="csc")
     per_size = QPData(lin.H, grad * m, lin.c0, (A_eq @ M).tocsc(), lin.beq, (lin.Aineq @ M).tocsc(), lin.bineq,
