@@ -616,33 +616,35 @@ def _certificate(sc: _Scaled, zt: NDArray, y_def: NDArray, y_eq: NDArray, y_in: 
     when the user measures a variable in other units: a Lagrangian gradient ``r`` that looks small only because
     its variable is large (``|r_j| m_j``, the first-order change of the Lagrangian when the component moves by its
     own size, is not small) is not taken for stationarity."""
-    J = sc.defects_jacobian(zt)
+    tr, z, n = sc.tr, sc.z(zt), zt.size
+    J_user, zeta = tr.defects_jacobian(z), tr.defects(z)  # in the user's units, once; scaled below
+    J = (sc.E @ J_user @ sc.D).tocsr()
     grad = sc.gradient(zt)
-    n = zt.size
+    ids = component_ids(tr.lq.layout, n)
     A_eq = sp.vstack([J, sc.Aeq], format="csc")
     y = np.concatenate([y_def, y_eq])
     lin = QPData(sp.csc_matrix((n, n)), grad, sc.objective(zt) - grad @ zt, A_eq,
-                 np.concatenate([J @ zt - sc.defects(zt), sc.beq]), sc.Aineq.tocsc(), sc.bineq, sc.lb, sc.ub)
+                 np.concatenate([J @ zt - sc.e * zeta, sc.beq]), sc.Aineq.tocsc(), sc.bineq, sc.lb, sc.ub)
     primal, dual, gap = kkt_residuals(lin, zt, y, y_in, mu)
-    m = component_scale(lin, zt, component_ids(sc.tr.lq.layout, n), bounds=False)
+    m = component_scale(lin, zt, ids, bounds=False)
     m = np.where(m > 0, m, 1.0)
     M = sp.diags(m, format="csc")
     per_size = QPData(lin.H, grad * m, lin.c0, (A_eq @ M).tocsc(), lin.beq, (lin.Aineq @ M).tocsc(), lin.bineq,
                       sc.lb / m, sc.ub / m)
     dual = max(dual, kkt_residuals(per_size, zt / m, y, y_in, mu * m)[1])
     convexity = Convexity(None, "not checked (nonlinear program: first-order conditions only)", float("nan"))
-    return Certificate(primal, dual, gap, KKT_TOL, convexity, False, _user_residual(sc.tr, sc.z(zt)))
+    return Certificate(primal, dual, gap, KKT_TOL, convexity, False, _user_residual(tr, z, J_user, zeta, ids))
 
 
-def _user_residual(tr: NLPTranscription, z: NDArray) -> float:
+def _user_residual(tr: NLPTranscription, z: NDArray, J: sp.spmatrix, zeta: NDArray, ids: NDArray) -> float:
     """The largest relative violation of the defects, linear rows and bounds at ``z`` in the user's units
-    (:func:`dtqp.residuals.user_residual` of the linearization at ``z``, whose defect rows are ``J z = J z − ζ``,
-    each variable measured by its component's magnitude over the mesh, as for a QP)."""
-    J = tr.defects_jacobian(z)
+    (:func:`dtqp.residuals.user_residual` of the linearization at ``z``, whose defect rows are ``J z = J z − ζ``
+    for the defects ``ζ`` and their Jacobian ``J`` at ``z``, each variable measured by the magnitude of its
+    component ``ids`` over the mesh, as for a QP)."""
     n = z.size
     lin = QPData(sp.csc_matrix((n, n)), np.zeros(n), 0.0, sp.vstack([J, tr.Aeq], format="csc"),
-                 np.concatenate([J @ z - tr.defects(z), tr.beq]), tr.Aineq.tocsc(), tr.bineq, tr.lb, tr.ub)
-    return user_residual(lin, z, component_ids(tr.lq.layout, n))
+                 np.concatenate([J @ z - zeta, tr.beq]), tr.Aineq.tocsc(), tr.bineq, tr.lb, tr.ub)
+    return user_residual(lin, z, ids)
 
 
 def _multipliers(tr: NLPTranscription, y_def: NDArray, y_eq: NDArray, y_in: NDArray, mu: NDArray) -> Multipliers:
