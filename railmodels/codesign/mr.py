@@ -85,7 +85,7 @@ from ..devices.mr_damper import (
 )
 from ..vehicle.model import LateralModel
 from .cases import CaseResult, StudyConfig
-from .simultaneous import SimultaneousProblem, default_nlp_method, with_sparsity
+from .simultaneous import SimultaneousProblem, default_nlp_method, start_objective_scale, with_sparsity
 
 __all__ = [
     "EPS",
@@ -468,9 +468,9 @@ class MRProblem(SimultaneousProblem):
         native = {**IPOPT_OPTIONS, **(ipopt_options or {})} if method == "ipopt" else {
             "initial_barrier_parameter": mu0, "initial_barrier_tolerance": mu0}
         sigma = 1.0
-        if method == "trust-constr":  # its gtol is absolute: scale the objective to O(1) at the start
+        if method == "trust-constr":
             P0 = guess.P if isinstance(guess, dtqp.Solution) else guess[2]
-            sigma = 1.0 / max(self.index(self.mesh(X0.shape[0]), X0, P0), 1e-300)
+            sigma = start_objective_scale(self.index(self.mesh(X0.shape[0]), X0, P0))
         return solve_nlp(self.problem(), nt=self.cfg.nt, defects="TR", quadrature="CTR", initial_guess=guess,
                          scaling=scaling, method=method, objective_scale=sigma,
                          options={"max_iter": max_iter, "tol": tol, "native": native, "time_limit": time_limit},

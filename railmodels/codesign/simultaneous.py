@@ -58,6 +58,12 @@ def ipopt_options(cfg: StudyConfig) -> dict[str, Any]:
     return dict(PERIODIC_IPOPT_OPTIONS) if cfg.initial == "periodic" else {}
 
 
+def start_objective_scale(J0: float) -> float:
+    """trust-constr's objective factor ``σ = 1 / J0`` for the index ``J0`` at the start: its ``gtol`` is
+    absolute, so the objective it sees is ``1`` there (``σ = 1`` where ``J0`` is not a positive finite number)."""
+    return 1.0 / J0 if np.isfinite(J0) and J0 > 0 else 1.0
+
+
 def with_sparsity(problem: NLProblem, L_hess: Any = None) -> NLProblem:
     """``problem`` with the structural sparsity of its stage derivatives (:func:`dtqp.nlp.detect_sparsity`: the
     rail models' derivatives are polynomial in ``(ξ, u, p)``, the MR law's smoothed ``|·|`` analytic, so the
@@ -290,9 +296,9 @@ class SimultaneousProblem:
         native = ({"initial_barrier_parameter": START_BARRIER, "initial_barrier_tolerance": START_BARRIER}
                   if method == "trust-constr" else ipopt_options(self.cfg))
         sigma = 1.0
-        if method == "trust-constr":  # its gtol is absolute: the objective scaled to O(1) at the start
-            J0 = float(trapezoid(self.L(guess.t, guess.X, U0, np.ones(len(self.plant))), guess.t))
-            sigma = 1.0 / J0 if np.isfinite(J0) and J0 > 0 else 1.0
+        if method == "trust-constr":
+            sigma = start_objective_scale(float(trapezoid(self.L(guess.t, guess.X, U0, np.ones(len(self.plant))),
+                                                          guess.t)))
         return solve_nlp(self.problem(), nt=self.cfg.nt, defects="TR", quadrature="CTR",
                          initial_guess=(guess.X, U0, np.ones(len(self.plant))), scaling=scaling, method=method,
                          objective_scale=sigma,
