@@ -45,12 +45,14 @@ def main(argv: list[str] | None = None) -> None:
         run(args)
 
 
-def transcription(args: argparse.Namespace) -> None:
-    """Transcription time per defect method; the methods take turns, so that load changes hit all of them."""
+def transcription(args: argparse.Namespace) -> dict[int, dict[str, float]]:
+    """Transcription time per defect method; the methods take turns, so that load changes hit all of them.
+    Returns the best time [s] per method for every nt."""
     problem, _ = lq34_problem(True)
     methods = ("TR", "HS", "RK4")
     print(f"transcription of the bounded problem, best of {args.repeat} rounds (methods in turn within a round)")
     print(f"{'nt':>6s} " + " ".join(f"{m:>10s}" for m in methods) + "   HS/TR  RK4/TR   H nnz HS/TR")
+    times = {}
     for nt in args.nt:
         best = dict.fromkeys(methods, float("inf"))
         nnz = {}
@@ -61,6 +63,8 @@ def transcription(args: argparse.Namespace) -> None:
                 nnz[m] = tr.qp.H.nnz
         print(f"{nt:6d} " + " ".join(f"{best[m] * 1e3:7.1f} ms" for m in methods)
               + f"   {best['HS'] / best['TR']:5.2f}  {best['RK4'] / best['TR']:6.2f}   {nnz['HS'] / nnz['TR']:11.2f}")
+        times[nt] = best
+    return times
 
 
 def run(args: argparse.Namespace) -> None:

@@ -203,7 +203,9 @@ def main() -> None:
         run(args)
 
 
-def run(args: argparse.Namespace) -> None:
+def run(args: argparse.Namespace) -> dict[tuple[str, int], list[dict]]:
+    """The comparison table of ``args``; returns the rows (anchor, dtqp IPOPT, trust-constr) per (case, nt)."""
+    table: dict[tuple[str, int], list[dict]] = {}
     print(f"{'case':4s} {'nt':>4s} {'solver':26s} {'time [s]':>9s} {'iter':>5s} {'objective':>16s} {'status':18s} "
           f"{'ratio':>14s}")
     for nt in args.nt:
@@ -221,6 +223,7 @@ def run(args: argparse.Namespace) -> None:
             rows = [run_casadi(name, cfg, theta), run_dtqp(name, cfg, theta, "ipopt")]
             if not args.no_trust_constr:
                 rows.append(run_dtqp(name, cfg, theta, "trust-constr", time_limit=args.tc_time_limit))
+            table[name, nt] = rows
             anchor, ipopt = rows[0], rows[1]
             for r in rows:
                 ratio = "" if r is anchor else (f"{r['time'] / anchor['time']:.2f}x anchor" if r is ipopt
@@ -232,6 +235,7 @@ def run(args: argparse.Namespace) -> None:
                 verdict = "same optimum" if rel <= 1e-6 else "DIFFERENT"
                 print(f"     {r['solver']} vs anchor: objective {rel:.1e} relative ({verdict}), plant "
                       f"{np.max(np.abs(r['P'] - anchor['P']) / np.abs(anchor['P'])):.1e} relative")
+    return table
 
 
 def sensitivity(name: str, cfg: StudyConfig, theta: list[float], k: int) -> None:

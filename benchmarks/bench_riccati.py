@@ -82,7 +82,10 @@ def main(argv: list[str] | None = None) -> None:
             rail_s4(args.s4_nt, args.repeat)
 
 
-def equality_constrained(args: argparse.Namespace) -> None:
+def equality_constrained(args: argparse.Namespace) -> list[dict]:
+    """The equality-constrained 34-state problem at every ``args.nt``: the riccati backend warm, cold and with its
+    stage map from the cache, the KKT paths, cvxpy by hand and the one-shot solves; returns a row of times [s]
+    per nt."""
     problem, data = lq34_problem(False)
     bounded, _ = lq34_problem(True)
     opts = SolverOptions()
@@ -148,6 +151,7 @@ def equality_constrained(args: argparse.Namespace) -> None:
         a, b = rows[0], rows[-1]
         print(f"growth {a['nt']} -> {b['nt']} (x{b['nt'] / a['nt']:.0f} points): riccati time x{b['riccati'] / a['riccati']:.1f}, "
               f"peak memory x{b['mem'] / a['mem']:.1f}")
+    return rows
 
 
 def stage_product_floor(d, repeat: int) -> tuple[float, float]:
@@ -225,9 +229,11 @@ def rail_s4(nts: list[int], repeat: int) -> None:
         print("dtqp.solve end to end: " + "; ".join(line), flush=True)
 
 
-def active_bounds(nts: list[int], s4_nts: list[int]) -> None:
+def active_bounds(nts: list[int], s4_nts: list[int]) -> dict[str, float]:
     """``dtqp.solve`` end to end with active bounds: the default (riccati: interior point method with Riccati
-    Newton steps) against PIQP and Clarabel on the same transcription; objectives against the default's."""
+    Newton steps) against PIQP and Clarabel on the same transcription; objectives against the default's.
+    Returns, per case, the IPM's time per iteration with one factorization per Newton step over that with one
+    per iteration (:func:`ipm_factorizations`)."""
     problem, _ = lq34_problem(False)
     cases = [(f"34-state, |u| <= {umax:g}, nt = {nt}",
               problem.replace(bounds=[*problem.bounds, ("u", [-umax] * NU, [umax] * NU)]), nt)
@@ -235,6 +241,7 @@ def active_bounds(nts: list[int], s4_nts: list[int]) -> None:
     cases += [(f"rail S4, |u| <= {fb:g} N, nt = {nt}", rail_s4_problem(fb), nt)
               for fb in (20.0, 200.0) for nt in s4_nts]
     print("\n=== active bounds: dtqp.solve end to end (ms), objective rel. diff. against the default ===")
+    ratios = {}
     for label, prob, nt in cases:
         tr = dtqp.transcribe(prob, nt=nt)
         cells = []
@@ -252,13 +259,15 @@ def active_bounds(nts: list[int], s4_nts: list[int]) -> None:
             diff = abs(sol.objective - base.objective) / abs(base.objective) if sol.status.is_optimal else float("nan")
             cells.append(f"{solver} {t * 1e3:.0f} ms ({sol.status.value}, {diff:.1e})")
         print(f"{label:34s} " + "; ".join(cells), flush=True)
-        ipm_factorizations(tr, label)
+        ratios[label] = ipm_factorizations(tr)
+    return ratios
 
 
-def ipm_factorizations(tr: dtqp.Transcription, label: str) -> None:
+def ipm_factorizations(tr: dtqp.Transcription) -> float:
     """The interior point method on the equilibrated QP of ``tr`` (as the default runs it), with one
     factorization per iteration (the predictor's, reused by the corrector) against one per Newton step (a
-    factorization for the predictor and another for the corrector): iterations, ms per iteration, ratio."""
+    factorization for the predictor and another for the corrector): iterations, ms per iteration, and the ratio
+    of the times per iteration (returned)."""
     from dataclasses import replace
 
     from dtqp.backends.riccati.backend import single_thread_blas
@@ -289,6 +298,7 @@ def ipm_factorizations(tr: dtqp.Transcription, label: str) -> None:
                          f"objective {qp.objective(res.z):.12g}")
     ratio = per_it["one per Newton step"] / per_it["one factorization per iteration"]
     print(f"{'':34s} IPM alone: " + "; ".join(cells) + f"; time per iteration ratio {ratio:.2f}x", flush=True)
+    return ratio
 
 
 if __name__ == "__main__":
