@@ -1,6 +1,6 @@
 """The speed targets of the NLP cases and the one-shot QP solves, measured in one run, and a scorecard.
 
-    python benchmarks/bench_speed.py                     # the whole set (about 20 minutes on 2 cores)
+    python benchmarks/bench_speed.py                     # the whole set (the NLP table at nt 401 takes longest)
     python benchmarks/bench_speed.py --tc-time-limit 60  # shorter: each trust-constr run stopped after 60 s
 
 One process runs, in turn (the other scripts' functions, with the same output):
@@ -80,8 +80,9 @@ def scorecard(table: dict, study: dict, qp: dict, tr: dict, ipm: dict) -> None:
         for name, limit in (("S2", 3.0), ("S3", 15.0)):
             if (name, 101) in rows_of:
                 r = _row(rows_of[name, 101], "dtqp.nlp ipopt")
-                check(f"{name} nt 101 ({label}), dtqp.nlp IPOPT <= {limit:g} s", f"{r['time']:.2f} s, {r['iterations']} "
-                      f"iterations, {r['status']}", r["time"] <= limit and r["status"] == "optimal")
+                check(f"{name} nt 101 ({label}), dtqp.nlp IPOPT <= {limit:g} s",
+                      f"{r['time']:.2f} s, {r['iterations']} iterations, {r['status']}",
+                      r["time"] <= limit and r["status"] == "optimal")
     for (name, nt), rows in sorted(table.items(), key=lambda kv: (kv[0][1], kv[0][0])):
         anchor, ipopt = _row(rows, "CasADi"), _row(rows, "dtqp.nlp ipopt")
         rel = abs(ipopt["objective"] - anchor["objective"]) / abs(anchor["objective"])
