@@ -41,12 +41,15 @@ T = TypeVar("T")
 
 
 def best_of(fn: Callable[[], T], repeat: int) -> tuple[float, T]:
-    """The shortest wall time [s] of ``repeat`` calls of ``fn`` and the last call's result."""
+    """The shortest wall time [s] of ``repeat`` calls of ``fn`` and that call's result (so that a breakdown
+    printed from the result, e.g. a solution's ``timings``, belongs to the time printed with it)."""
     best, out = np.inf, None
     for _ in range(max(1, repeat)):
         t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
+        result = fn()
+        elapsed = time.perf_counter() - t0
+        if elapsed < best:
+            best, out = elapsed, result
     return best, out
 
 
