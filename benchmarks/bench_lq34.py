@@ -26,7 +26,8 @@ from problems import NU, NX, bare_kkt, casadi_by_hand, cvxpy_by_hand, lq34_probl
 from report import Report, add_report_argument, best_of
 
 
-def main(argv: list[str] | None = None) -> None:
+def build_parser() -> argparse.ArgumentParser:
+    """The command-line options (also used by ``bench_speed.py``)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--nt", type=int, nargs="+", default=[250, 1000, 4000])
     parser.add_argument("--skip", nargs="*", default=["highs", "scs"], help="backends to leave out")
@@ -34,7 +35,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--transcription", action="store_true",
                         help="time the transcription of HS and RK4 against TR instead")
     add_report_argument(parser)
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = build_parser().parse_args(argv)
     if args.transcription:
         with Report("bench_lq34 --transcription", args, "34 states, 4 inputs: transcription time of HS and RK4 "
                     "(CQHS) against TR (CTR), side by side in one process; ratios to TR of the same nt."):

@@ -177,7 +177,8 @@ def run_casadi(name: str, cfg: StudyConfig, theta: list[float]) -> dict:
             "objective": float(out["f"]), "status": "optimal" if stats["success"] else stats["return_status"], "P": P}
 
 
-def main() -> None:
+def build_parser() -> argparse.ArgumentParser:
+    """The command-line options (also used by ``bench_speed.py``)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--nt", type=int, nargs="+", default=[101, 401])
     parser.add_argument("--horizon", type=float, default=1.0, help="T [s] of a run from rest")
@@ -193,7 +194,11 @@ def main() -> None:
                         help="instead of the comparison: dtqp.nlp IPOPT from the start and K starts perturbed by "
                              f"{PERTURBATION:g} relative")
     add_report_argument(parser)
-    args = parser.parse_args()
+    return parser
+
+
+def main() -> None:
+    args = build_parser().parse_args()
     # one section per mode: the default run and, e.g., the quick mesh with trust-constr
     mode = " ".join(a for a in sys.argv[1:] if a != "--no-report")
     title = (f"How far one timing of the NLP cases holds: dtqp.nlp IPOPT from the case's start and from starts "

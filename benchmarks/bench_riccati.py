@@ -57,7 +57,8 @@ def peak_mb(fn) -> tuple[float, object]:
     return peak / 2**20, out
 
 
-def main(argv: list[str] | None = None) -> None:
+def build_parser() -> argparse.ArgumentParser:
+    """The command-line options (also used by ``bench_speed.py``)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--nt", type=int, nargs="+", default=[250, 1000, 4000, 16000])
     parser.add_argument("--skip", nargs="*", default=[], help="columns to leave out: cvxpy, bare, kkt, solve")
@@ -68,7 +69,11 @@ def main(argv: list[str] | None = None) -> None:
                         help="only the problems with active bounds: the interior point method on Riccati steps "
                              "against PIQP and Clarabel (34-state |u| <= 1, 0.3; rail S4 at 20 and 200 N)")
     add_report_argument(parser)
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = build_parser().parse_args(argv)
     if args.active_bounds:
         with Report("bench_riccati --active-bounds", args, "`dtqp.solve` end to end with active bounds: the "
                     "riccati interior point method against PIQP and Clarabel on the same transcription."):

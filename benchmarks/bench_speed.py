@@ -44,23 +44,20 @@ def main(argv: list[str] | None = None) -> None:
         run(args)
 
 
-def _nlp_args(**kw) -> argparse.Namespace:
-    base = {"nt": [101, 401], "horizon": 1.0, "initial": "rest", "start": "reference", "cases": ["S2", "S3"],
-            "no_trust_constr": False, "tc_time_limit": None, "perturb": 0}
-    return argparse.Namespace(**{**base, **kw})
-
-
 def run(args: argparse.Namespace) -> None:
+    one_shot = ["--nt", str(NT_ONE_SHOT), "--repeat", str(args.repeat)]
     print(f"=== 1. one-shot QP solves: 34 states, 4 inputs, nt = {NT_ONE_SHOT} ===")
-    qp = bench_riccati.equality_constrained(argparse.Namespace(nt=[NT_ONE_SHOT], repeat=args.repeat, skip=[]))[0]
+    qp = bench_riccati.equality_constrained(bench_riccati.build_parser().parse_args(one_shot))[0]
     print(f"\n=== 2. transcription: HS and RK4 against TR, nt = {NT_ONE_SHOT} ===")
-    tr = bench_lq34.transcription(argparse.Namespace(nt=[NT_ONE_SHOT], repeat=args.repeat))[NT_ONE_SHOT]
+    tr = bench_lq34.transcription(bench_lq34.build_parser().parse_args(["--transcription", *one_shot]))[NT_ONE_SHOT]
     print("\n=== 3. the interior point method: one factorization per iteration against one per Newton step ===")
     ipm = bench_riccati.active_bounds([250], [101])
+    nlp = bench_nlp.build_parser()
     print("\n=== 4. the NLP table: S2 and S3 from rest, reference plant ===")
-    table = bench_nlp.run(_nlp_args(tc_time_limit=args.tc_time_limit))
+    table = bench_nlp.run(nlp.parse_args(["--tc-time-limit", str(args.tc_time_limit)]))
     print("\n=== 5. the study's NLP cases: periodic steady state, from the S1 nested optimum's plant ===")
-    study = bench_nlp.run(_nlp_args(nt=[101], initial="periodic", start="nested", no_trust_constr=True))
+    study = bench_nlp.run(nlp.parse_args(["--nt", "101", "--initial", "periodic", "--start", "nested",
+                                          "--no-trust-constr"]))
     scorecard(table, study, qp, tr, ipm)
 
 
