@@ -61,9 +61,9 @@ def run(args: argparse.Namespace) -> None:
     scorecard(table, study, qp, tr, ipm)
 
 
-def _row(rows: list[dict], solver: str) -> dict:
-    """The row of ``rows`` whose solver name starts with ``solver``."""
-    return next(r for r in rows if r["solver"].startswith(solver))
+def _row(rows: list[dict], solver: str) -> dict | None:
+    """The row of ``rows`` whose solver name starts with ``solver`` (``None`` when that solver did not run)."""
+    return next((r for r in rows if r["solver"].startswith(solver)), None)
 
 
 def scorecard(table: dict, study: dict, qp: dict, tr: dict, ipm: dict) -> None:
@@ -86,7 +86,7 @@ def scorecard(table: dict, study: dict, qp: dict, tr: dict, ipm: dict) -> None:
         check(f"{name} nt {nt}: dtqp.nlp IPOPT <= 1.5x the CasADi anchor, same optimum",
               f"{ipopt['time'] / anchor['time']:.2f}x, objectives {rel:.1e} apart",
               ipopt["time"] <= 1.5 * anchor["time"] and rel <= 1e-6)
-        tc = next((r for r in rows if r["solver"].startswith("dtqp.nlp trust-constr")), None)
+        tc = _row(rows, "dtqp.nlp trust-constr")
         if tc is not None:
             check(f"{name} nt {nt}: trust-constr optimal in <= 3x dtqp.nlp IPOPT",
                   f"{tc['time'] / ipopt['time']:.2f}x, {tc['status']}",
